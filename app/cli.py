@@ -1,0 +1,69 @@
+"""``lrsim``: the command line. Each subcommand lives in ``app/commands/<name>.py`` with a
+``register(subparsers)`` that adds its parser; heavy imports happen inside the commands, so
+``--help`` answers fast and a headless run never imports pygame."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from app.errors import USER_ERRORS
+
+#: Subcommands in the order ``--help`` lists them.
+COMMANDS = (
+    "headless",
+    "run",
+    "devices",
+    "replay",
+    "export",
+    "summary",
+    "identify",
+    "analyze",
+    "reproduce",
+    "bridge",
+    "bench",
+    "config",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="lrsim",
+        description="Helicopter lateral-reposition simulator for manual-control research.",
+    )
+    from app import __version__
+
+    parser.add_argument("--version", action="version", version=f"lrsim {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name in COMMANDS:
+        try:
+            mod = importlib.import_module(f"app.commands.{name}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"app.commands.{name}":
+                raise
+            continue
+        mod.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except USER_ERRORS as exc:
+        print(f"lrsim {args.command}: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"lrsim {args.command}: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

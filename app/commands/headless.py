@@ -1,0 +1,85 @@
+"""``lrsim headless``: one run with a model pilot in the stick's place, for CI and sweeps."""
+
+from __future__ import annotations
+
+import argparse
+
+from app.commands.common import add_config_arg, config_from_args, print_json
+
+PILOTS = ("FB", "RFF", "LFF", "RLFF")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("headless", help="fly one run with a model pilot, no display")
+    p.add_argument("--pilot", choices=PILOTS, default=None, help="pilot model (default RLFF)")
+    p.add_argument(
+        "--disturbance-std",
+        type=float,
+        metavar="DEG",
+        default=None,
+        help="roll disturbance level K_dphi in degrees, the paper's 'standard deviation' "
+        "(default 4; the true standard deviation is 0.9986 times this)",
+    )
+    p.add_argument(
+        "--remnant",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="add the pilot remnant of Eq. 20 (default on)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="remnant seed (default 0)")
+    p.add_argument(
+        "--duration", type=float, default=None, metavar="S", help="run length (default 60)"
+    )
+    add_config_arg(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    from app.clock import SimClock
+    from app.errors import UsageError
+    from app.loop import run
+    from pilot_models.model_pilot import ModelPilot
+
+    if args.disturbance_std is not None and not (0.0 <= args.disturbance_std <= 90.0):
+        raise UsageError(f"--disturbance-std {args.disturbance_std}: must be within 0..90 deg")
+    if args.duration is not None and not (0.0 < args.duration <= 24 * 3600):
+        raise UsageError(f"--duration {args.duration}: must be > 0 s and at most a day")
+    cfg = config_from_args(
+        args,
+        **{
+            "pilot.model": args.pilot,
+            "disturbance.gain": args.disturbance_std,
+            "remnant.enabled": args.remnant,
+            "timing.duration_s": args.duration,
+        },
+    )
+    source = ModelPilot(cfg)
+    sinks: list = []
+    outcome = run(cfg, SimClock(cfg.timing.rate_hz), source, sinks, seed=args.seed)
+    summary = {
+        "pilot": source.model,
+        "disturbance_std_deg": cfg.disturbance.gain,
+        "disturbance_std_actual_deg": cfg.disturbance.gain * cfg.disturbance.unit_std_deg,
+        "remnant": source.remnant,
+        "seed": args.seed,
+        "duration_s": cfg.timing.duration_s,
+        "ticks": outcome.ticks,
+        "complete": outcome.complete,
+        "rms_ey_m": outcome.metrics["rms_ey_m"],
+        "max_ey_m": outcome.metrics["max_ey_m"],
+        "measurement_window_s": [cfg.timing.measurement_start_s, cfg.timing.duration_s],
+    }
+    if args.json:
+        print_json(summary)
+    else:
+        rem = "with remnant" if source.remnant else "no remnant"
+        print(
+            f"{source.model} pilot, disturbance {cfg.disturbance.gain:g} deg, {rem}, "
+            f"seed {args.seed}: {outcome.ticks} ticks ({cfg.timing.duration_s:g} s)"
+        )
+        print(
+            f"  RMS(e_y) = {summary['rms_ey_m']:.4f} m   max|e_y| = {summary['max_ey_m']:.4f} m"
+            f"   (window {cfg.timing.measurement_start_s:g}-{cfg.timing.duration_s:g} s)"
+        )
+    return 0 if outcome.complete else 1

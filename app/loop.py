@@ -1,0 +1,232 @@
+"""The one loop of every mode: lab run, headless model pilot, replay.
+
+Per tick k:  wall = clock.wait(k);  stick = source.read(frame_k);  plant.tick(k, ...);
+then every sink sees frame k (state at t_k, stick and u at t_k). The clock, the source and
+the sinks are what differ between modes; the loop does not know which it has.
+
+Per-tick Python is kept thin (one clock call, one source call, one compiled plant call, the
+sinks): a 60 s run takes well under a tenth of a second here (``lrsim bench core``).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+from app.config import Config
+from app.timeline import Timeline
+from plant import channels as ch
+from plant.helicopter import Plant
+
+
+class RunAborted(Exception):
+    """Raised by a source or sink to end the run early; ``reason`` goes into the record."""
+
+    def __init__(self, reason: str) -> None:
+        super().__init__(reason)
+        self.reason = reason
+
+
+class Source(Protocol):
+    """Anything that moves the stick: joystick, keyboard, mouse, model pilot, replay."""
+
+    kind: str
+    channels: tuple[str, ...]  # frame channels the source fills itself (e.g. "remnant")
+
+    def reset(self, seed: int) -> None: ...
+
+    def read(self, frame: np.ndarray) -> float:
+        """The stick deflection (rad) at this tick, given the frame of state at t_k."""
+        ...
+
+    def close(self) -> None: ...
+
+    def describe(self) -> dict: ...
+
+
+class Sink(Protocol):
+    """Listens to frames: recorder, motion publisher, scene, score keeper.
+
+    ``on_frame`` gets a buffer that the loop reuses two ticks later: copy what you keep.
+    """
+
+    def start(self, run: RunInfo) -> None: ...
+
+    def on_event(self, k: int, name: str, data: dict) -> None: ...
+
+    def on_frame(self, k: int, frame: np.ndarray) -> None: ...
+
+    def close(self, outcome: Outcome) -> None: ...
+
+
+class Clock(Protocol):
+    realtime: bool
+
+    def start(self) -> None: ...
+
+    def wait(self, k: int) -> float:
+        """Block until tick k is due; return its start time (s since start)."""
+        ...
+
+    def stats(self) -> dict: ...
+
+
+@dataclass
+class RunInfo:
+    """What a run is, for the sinks (a recorder's header, a scene's title)."""
+
+    config: Config
+    timeline: Timeline
+    seed: int
+    source: dict
+    channels: tuple[str, ...]
+    meta: dict = field(default_factory=dict)
+
+
+@dataclass
+class Outcome:
+    ticks: int
+    complete: bool
+    reason: str
+    metrics: dict[str, float]
+    timing: dict[str, Any]
+
+
+class SinkBase:
+    """Convenience base: every hook does nothing."""
+
+    def start(self, run: RunInfo) -> None:
+        pass
+
+    def on_event(self, k: int, name: str, data: dict) -> None:
+        pass
+
+    def on_frame(self, k: int, frame: np.ndarray) -> None:
+        pass
+
+    def close(self, outcome: Outcome) -> None:
+        pass
+
+
+class ScoreKeeper(SinkBase):
+    """RMS(e_y) and max|e_y| over the measurement window (SPEC §8)."""
+
+    def __init__(self) -> None:
+        self.k0 = 0
+        self.n = 0
+        self.sum_sq = 0.0
+        self.max_abs = 0.0
+
+    def start(self, run: RunInfo) -> None:
+        self.k0 = run.timeline.measurement_start_tick
+        self.n = 0
+        self.sum_sq = 0.0
+        self.max_abs = 0.0
+
+    def on_frame(self, k: int, frame: np.ndarray) -> None:
+        if k >= self.k0:
+            e = frame[ch.E_Y]
+            self.sum_sq += e * e
+            self.n += 1
+            a = abs(e)
+            if a > self.max_abs:
+                self.max_abs = a
+
+    def metrics(self) -> dict[str, float]:
+        rms = (self.sum_sq / self.n) ** 0.5 if self.n else float("nan")
+        return {
+            "rms_ey_m": float(rms),
+            "max_ey_m": float(self.max_abs) if self.n else float("nan"),
+            "samples": self.n,
+        }
+
+
+def run(
+    config: Config,
+    clock: Clock,
+    source: Source,
+    sinks: list[Sink],
+    *,
+    seed: int = 0,
+    duration_s: float | None = None,
+    meta: dict | None = None,
+    plant: Plant | None = None,
+    late_threshold_s: float = 0.002,
+) -> Outcome:
+    """Fly one run to its end (or abort) and return its outcome; sinks are always closed."""
+    timeline = Timeline.from_config(config, duration_s)
+    plant = plant or Plant.from_config(config)
+    score = ScoreKeeper()
+    all_sinks: list[Sink] = [score, *sinks]
+    source.reset(seed)
+    chans = ch.BASE_CHANNELS + tuple(c for c in source.channels if c not in ch.BASE_CHANNELS)
+    info = RunInfo(config, timeline, seed, source.describe(), chans, dict(meta or {}))
+    started: list[Sink] = []
+    for s in all_sinks:
+        s.start(info)
+        started.append(s)
+
+    events = timeline.events()
+    n = timeline.n_ticks
+    cur = plant.initial_frame()
+    nxt = np.zeros_like(cur)
+    tick = plant.tick
+    read = source.read
+    on_frame = [s.on_frame for s in all_sinks]
+    late_limit = late_threshold_s if clock.realtime else float("inf")
+    dt = timeline.dt
+    late = 0
+    k = 0
+    complete, reason = False, "error"
+    pending: BaseException | None = None
+    t_begin = time.perf_counter()
+    try:
+        clock.start()
+        for k in range(n):
+            wall = clock.wait(k)
+            cur[ch.WALL] = wall
+            if wall - k * dt > late_limit:
+                late += 1
+                for s in all_sinks:
+                    s.on_event(k, "late_tick", {"late_s": wall - k * dt})
+            ev = events.get(k)
+            if ev is not None:
+                for name, data in ev:
+                    for s in all_sinks:
+                        s.on_event(k, name, data)
+            tick(k, cur, nxt, read(cur))
+            for f in on_frame:
+                f(k, cur)
+            cur, nxt = nxt, cur
+        k = n
+        complete, reason = True, "completed"
+    except RunAborted as exc:
+        reason = exc.reason
+        for s in all_sinks:
+            s.on_event(k, "abort", {"reason": reason})
+    except KeyboardInterrupt as exc:
+        reason = "interrupted"
+        pending = exc
+        for s in all_sinks:
+            s.on_event(k, "abort", {"reason": reason})
+    except BaseException as exc:  # a crash still closes every sink (the recorder's footer)
+        reason = f"error: {type(exc).__name__}: {exc}"
+        pending = exc
+    elapsed = time.perf_counter() - t_begin
+    timing = {**clock.stats(), "late_ticks": late, "elapsed_s": elapsed}
+    outcome = Outcome(k, complete, reason, score.metrics(), timing)
+    try:
+        source.close()
+    finally:
+        for s in reversed(started):
+            try:
+                s.close(outcome)
+            except Exception as exc:  # one failing sink must not keep the others from closing
+                if pending is None:
+                    pending = exc
+    if pending is not None:
+        raise pending
+    return outcome

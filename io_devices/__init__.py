@@ -1,0 +1,1 @@
+"""Input devices (joystick, keyboard, mouse) and the motion stream and bridge."""

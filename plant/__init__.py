@@ -1,0 +1,1 @@
+"""The helicopter and the task as pure numbers: no display, devices or files in here."""

@@ -1,0 +1,125 @@
+"""The roll/lateral helicopter of SPEC §4 (Eqs. 1-2) and its exact zero-order-hold step.
+
+    phi_u' = K_c_phi u,   phi = phi_u + f_dphi,   y'' = K_c_y phi
+
+With u held over a tick, phi_u is a ramp and f_dphi a sum of sines whose first and second
+integrals are known in closed form, so one step is exact up to floating point.
+
+``Plant`` is the pure step over a frozen packed parameter vector: ``tick`` fills the stick and
+u of frame k and writes frame k+1. The same ``tick_impl`` runs inside the batch kernel.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from app.config import Config
+from plant import channels as ch
+from plant.stick import StickMapping
+from plant.task import disturbance_at, disturbance_integrals, pack_task, target_at
+
+# Packed plant vector: [0] dt [1] K_c_phi [2] K_c_y [3] stick max (rad) [4] stick gain,
+# then the packed task vector (plant.task.pack_task).
+_DT, _KCPHI, _KCY, _SMAX, _SGAIN, _TASK = 0, 1, 2, 3, 4, 5
+
+
+def pack_plant(cfg: Config, gain: float | None = None) -> np.ndarray:
+    """Everything the tick kernel needs, as one float64 vector (``gain``: K_dphi override)."""
+    head = [
+        cfg.timing.dt,
+        cfg.helicopter.K_c_phi,
+        cfg.helicopter.K_c_y,
+        cfg.stick.max_deflection_rad,
+        cfg.stick.gain,
+    ]
+    return np.concatenate([np.asarray(head, dtype=np.float64), pack_task(cfg, gain)])
+
+
+@njit(cache=True)
+def fill_outputs(fr: np.ndarray, p: np.ndarray) -> None:
+    """Derived channels of a frame whose t, phi_u, y, y_dot are set."""
+    q = p[_TASK:]
+    t = fr[ch.T]
+    f_d = disturbance_at(t, q)
+    phi = fr[ch.PHI_U] + f_d
+    f, fd, fdd, fddd = target_at(t, q)
+    fr[ch.F_D] = f_d
+    fr[ch.PHI] = phi
+    fr[ch.Y_DDOT] = p[_KCY] * phi
+    fr[ch.F_T] = f
+    fr[ch.F_T_DOT] = fd
+    fr[ch.F_T_DDOT] = fdd
+    fr[ch.F_T_DDDOT] = fddd
+    fr[ch.E_Y] = f - fr[ch.Y]
+
+
+@njit(cache=True)
+def reset_impl(fr: np.ndarray, p: np.ndarray) -> None:
+    """Frame 0: phi_u = y = y_dot = 0 at t = 0 (the disturbance acts from t = 0)."""
+    fr[:] = 0.0
+    fill_outputs(fr, p)
+
+
+@njit(cache=True)
+def clamp_stick(stick: float, smax: float) -> float:
+    """Clamp a stick deflection to +-smax; NaN (a broken device) becomes neutral."""
+    if stick != stick:
+        return 0.0
+    if stick > smax:
+        return smax
+    if stick < -smax:
+        return -smax
+    return stick
+
+
+@njit(cache=True)
+def tick_impl(k: int, cur: np.ndarray, nxt: np.ndarray, stick: float, p: np.ndarray) -> None:
+    """Apply ``stick`` at tick k (fills cur's stick and u) and advance to frame k+1 (nxt)."""
+    dt = p[_DT]
+    s = clamp_stick(stick, p[_SMAX])
+    u = p[_SGAIN] * s
+    cur[ch.STICK] = s
+    cur[ch.U] = u
+    kphi = p[_KCPHI]
+    kcy = p[_KCY]
+    t0 = k * dt
+    phi_u0 = cur[ch.PHI_U]
+    i1, i2 = disturbance_integrals(t0, dt, p[_TASK:])
+    ru = kphi * u  # phi_u rate over the tick
+    nxt[ch.T] = (k + 1) * dt
+    nxt[ch.PHI_U] = phi_u0 + ru * dt
+    nxt[ch.Y_DOT] = cur[ch.Y_DOT] + kcy * (phi_u0 * dt + 0.5 * ru * dt * dt + i1)
+    nxt[ch.Y] = (
+        cur[ch.Y]
+        + cur[ch.Y_DOT] * dt
+        + kcy * (0.5 * phi_u0 * dt * dt + ru * dt * dt * dt / 6.0 + i2)
+    )
+    nxt[ch.WALL] = 0.0
+    nxt[ch.STICK] = 0.0
+    nxt[ch.U] = 0.0
+    nxt[ch.REMNANT] = 0.0
+    fill_outputs(nxt, p)
+
+
+@dataclass(frozen=True)
+class Plant:
+    """The pure helicopter step over a frozen packed parameter vector."""
+
+    params: np.ndarray
+    stick: StickMapping
+
+    @classmethod
+    def from_config(cls, cfg: Config, gain: float | None = None) -> Plant:
+        p = pack_plant(cfg, gain)
+        return cls(p, StickMapping.from_config(cfg))
+
+    def initial_frame(self) -> np.ndarray:
+        fr = np.zeros(ch.N_CHANNELS)
+        reset_impl(fr, self.params)
+        return fr
+
+    def tick(self, k: int, cur: np.ndarray, nxt: np.ndarray, stick: float) -> None:
+        tick_impl(k, cur, nxt, stick, self.params)

@@ -1,0 +1,1 @@
+"""Scenes: draw a state and nothing else (out-of-the-window, schematic, score)."""

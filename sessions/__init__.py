@@ -1,0 +1,1 @@
+"""Run files, recorder, reader, replay, sessions and protocol, export, reports."""
