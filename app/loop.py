@@ -59,6 +59,11 @@ class Sink(Protocol):
 
     def on_frame(self, k: int, frame: np.ndarray) -> None: ...
 
+    def stats(self) -> dict:
+        """Numbers this sink measured (render times, send counts), merged into the run's
+        timing record before any sink is closed."""
+        ...
+
     def close(self, outcome: Outcome) -> None: ...
 
 
@@ -106,6 +111,9 @@ class SinkBase:
 
     def on_frame(self, k: int, frame: np.ndarray) -> None:
         pass
+
+    def stats(self) -> dict:
+        return {}
 
     def close(self, outcome: Outcome) -> None:
         pass
@@ -217,6 +225,8 @@ def run(
         pending = exc
     elapsed = time.perf_counter() - t_begin
     timing = {**clock.stats(), "late_ticks": late, "elapsed_s": elapsed}
+    for s in started:
+        timing.update(s.stats())
     outcome = Outcome(k, complete, reason, score.metrics(), timing)
     try:
         source.close()

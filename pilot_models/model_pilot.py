@@ -15,10 +15,10 @@ their output at t_k being the filter state at t_k.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from app.config import Config, ConfigError
 from plant import channels as ch
+from plant.jit import njit
 from plant.lti import remnant_filter, second_order, zoh
 
 # Packed pilot vector layout.
@@ -29,6 +29,7 @@ _REM_A = 15  # 9 values
 _REM_B = 24  # 3 values
 _REM_C = 27  # 1 value (K_n w^3)
 _Q_LEN = 28
+Q_REMNANT = _REM  # index of the remnant on/off flag
 
 MODELS = ("FB", "RFF", "LFF", "RLFF")
 
@@ -77,11 +78,13 @@ def pack_pilot(cfg: Config, model: str | None = None, remnant: bool | None = Non
     return q
 
 
+@njit
 def state_size(q: np.ndarray) -> int:
+    """Length of the pilot's state vector (tick count, delay rings, filter states)."""
     return 1 + 2 * (int(q[_NEY]) + 1) + (int(q[_NEPHI]) + 1) + 2 + 3
 
 
-@njit(cache=True)
+@njit
 def pilot_read_impl(fr: np.ndarray, s: np.ndarray, q: np.ndarray, w: float) -> float:
     """One tick of the pilot: reads frame ``fr``, updates state ``s``, writes the remnant
     channel, returns the stick deflection (rad) for the wanted u (the loop clamps it)."""

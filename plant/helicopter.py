@@ -14,12 +14,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from app.config import Config
 from plant import channels as ch
+from plant.jit import njit
 from plant.stick import StickMapping
-from plant.task import disturbance_at, disturbance_integrals, pack_task, target_at
+from plant.task import disturbance_at, disturbance_step, pack_task, target_at
 
 # Packed plant vector: [0] dt [1] K_c_phi [2] K_c_y [3] stick max (rad) [4] stick gain,
 # then the packed task vector (plant.task.pack_task).
@@ -38,14 +38,12 @@ def pack_plant(cfg: Config, gain: float | None = None) -> np.ndarray:
     return np.concatenate([np.asarray(head, dtype=np.float64), pack_task(cfg, gain)])
 
 
-@njit(cache=True)
-def fill_outputs(fr: np.ndarray, p: np.ndarray) -> None:
-    """Derived channels of a frame whose t, phi_u, y, y_dot are set."""
-    q = p[_TASK:]
+@njit
+def fill_outputs(fr: np.ndarray, p: np.ndarray, f_d: float) -> None:
+    """Derived channels of a frame whose t, phi_u, y, y_dot are set (f_d: f_dphi at t)."""
     t = fr[ch.T]
-    f_d = disturbance_at(t, q)
     phi = fr[ch.PHI_U] + f_d
-    f, fd, fdd, fddd = target_at(t, q)
+    f, fd, fdd, fddd = target_at(t, p, _TASK)
     fr[ch.F_D] = f_d
     fr[ch.PHI] = phi
     fr[ch.Y_DDOT] = p[_KCY] * phi
@@ -56,14 +54,14 @@ def fill_outputs(fr: np.ndarray, p: np.ndarray) -> None:
     fr[ch.E_Y] = f - fr[ch.Y]
 
 
-@njit(cache=True)
+@njit
 def reset_impl(fr: np.ndarray, p: np.ndarray) -> None:
     """Frame 0: phi_u = y = y_dot = 0 at t = 0 (the disturbance acts from t = 0)."""
     fr[:] = 0.0
-    fill_outputs(fr, p)
+    fill_outputs(fr, p, disturbance_at(0.0, p, _TASK))
 
 
-@njit(cache=True)
+@njit
 def clamp_stick(stick: float, smax: float) -> float:
     """Clamp a stick deflection to +-smax; NaN (a broken device) becomes neutral."""
     if stick != stick:
@@ -75,7 +73,7 @@ def clamp_stick(stick: float, smax: float) -> float:
     return stick
 
 
-@njit(cache=True)
+@njit
 def tick_impl(k: int, cur: np.ndarray, nxt: np.ndarray, stick: float, p: np.ndarray) -> None:
     """Apply ``stick`` at tick k (fills cur's stick and u) and advance to frame k+1 (nxt)."""
     dt = p[_DT]
@@ -87,7 +85,7 @@ def tick_impl(k: int, cur: np.ndarray, nxt: np.ndarray, stick: float, p: np.ndar
     kcy = p[_KCY]
     t0 = k * dt
     phi_u0 = cur[ch.PHI_U]
-    i1, i2 = disturbance_integrals(t0, dt, p[_TASK:])
+    i1, i2, f_d1 = disturbance_step(t0, p, _TASK)
     ru = kphi * u  # phi_u rate over the tick
     nxt[ch.T] = (k + 1) * dt
     nxt[ch.PHI_U] = phi_u0 + ru * dt
@@ -101,7 +99,7 @@ def tick_impl(k: int, cur: np.ndarray, nxt: np.ndarray, stick: float, p: np.ndar
     nxt[ch.STICK] = 0.0
     nxt[ch.U] = 0.0
     nxt[ch.REMNANT] = 0.0
-    fill_outputs(nxt, p)
+    fill_outputs(nxt, p, f_d1)
 
 
 @dataclass(frozen=True)

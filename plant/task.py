@@ -11,14 +11,19 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
-from app.config import Config
+from app.config import Config, ConfigError
+from plant.jit import njit
 
 # Packed task vector layout (float64):
 #   [0] D  [1] T  [2] n_onsets  then n_onsets onsets, n_onsets directions,
-#   then n_sines, n_sines omegas (rad/s), n_sines amplitudes (rad), n_sines phases (rad).
+#   then m = n_sines and m values each of: omega (rad/s), amplitude (rad), phase (rad), and the
+#   per-tick constants of the exact step: cos(h), sin(h), cos(2h), sin(2h) with h = omega dt/2,
+#   c1 = 2 a sin(h)/omega, c2 = a dt/omega, c3 = 2 a sin(h)/omega^2, the harmonic number n,
+#   cos(phase), sin(phase); then omega_0 = 2 pi / T_m.
 _D, _TREP, _NON = 0, 1, 2
+_W, _A, _P, _CH, _SH, _C2H, _S2H, _C1, _C2, _C3, _N, _CP, _SP = range(13)
+_PER_SINE = 13
 
 
 def pack_task(cfg: Config, gain: float | None = None) -> np.ndarray:
@@ -27,16 +32,38 @@ def pack_task(cfg: Config, gain: float | None = None) -> np.ndarray:
     ``gain`` overrides the disturbance gain K_dphi (deg) without rebuilding the config.
     """
     tg, d = cfg.target, cfg.disturbance
+    dt = cfg.timing.dt
     k = d.gain if gain is None else gain
     w = [2.0 * math.pi * n / d.period_s for n in d.harmonics]
     a = [math.radians(k * amp) for amp in d.amplitudes]
+    h = [wi * dt / 2.0 for wi in w]
+    cols = [
+        w,
+        a,
+        list(d.phases_rad),
+        [math.cos(x) for x in h],
+        [math.sin(x) for x in h],
+        [math.cos(2.0 * x) for x in h],
+        [math.sin(2.0 * x) for x in h],
+        [2.0 * ai * math.sin(hi) / wi for ai, hi, wi in zip(a, h, w)],
+        [ai * dt / wi for ai, wi in zip(a, w)],
+        [2.0 * ai * math.sin(hi) / (wi * wi) for ai, hi, wi in zip(a, h, w)],
+        [float(n) for n in d.harmonics],
+        [math.cos(ph) for ph in d.phases_rad],
+        [math.sin(ph) for ph in d.phases_rad],
+    ]
     vec = [tg.distance_m, tg.reposition_s, float(len(tg.onsets_s))]
     vec += list(tg.onsets_s) + list(tg.directions)
-    vec += [float(len(w))] + w + a + list(d.phases_rad)
+    vec += [float(len(w))]
+    for col in cols:
+        vec += col
+    vec.append(2.0 * math.pi / d.period_s)
+    if any(not 0 < n < 256 for n in d.harmonics):
+        raise ConfigError("disturbance.harmonics: each must be within 1..255")
     return np.asarray(vec, dtype=np.float64)
 
 
-@njit(cache=True)
+@njit
 def smooth_step(tau: float, D: float, T: float) -> tuple[float, float, float, float]:
     """s(tau) = D (35x^4 - 84x^5 + 70x^6 - 20x^7), x = clip(tau/T, 0, 1), and its first three
     time derivatives (zero outside the reposition)."""
@@ -60,19 +87,19 @@ def smooth_step(tau: float, D: float, T: float) -> tuple[float, float, float, fl
     return s, sd, sdd, sddd
 
 
-@njit(cache=True)
-def target_at(t: float, q: np.ndarray) -> tuple[float, float, float, float]:
-    """f_t and its first three derivatives at time t."""
-    D = q[_D]
-    T = q[_TREP]
-    n = int(q[_NON])
+@njit
+def target_at(t: float, q: np.ndarray, o: int = 0) -> tuple[float, float, float, float]:
+    """f_t and its first three derivatives at time t (task vector at offset o of q)."""
+    D = q[o + _D]
+    T = q[o + _TREP]
+    n = int(q[o + _NON])
     f = 0.0
     fd = 0.0
     fdd = 0.0
     fddd = 0.0
     for i in range(n):
-        onset = q[3 + i]
-        sign = q[3 + n + i]
+        onset = q[o + 3 + i]
+        sign = q[o + 3 + n + i]
         s, sd, sdd, sddd = smooth_step(t - onset, D, T)
         f += sign * s
         fd += sign * sd
@@ -81,49 +108,80 @@ def target_at(t: float, q: np.ndarray) -> tuple[float, float, float, float]:
     return f, fd, fdd, fddd
 
 
-@njit(cache=True)
-def _sines_base(q: np.ndarray) -> int:
-    return 3 + 2 * int(q[_NON])
+@njit
+def _sines_base(q: np.ndarray, o: int) -> int:
+    return o + 3 + 2 * int(q[o + _NON])
 
 
-@njit(cache=True)
-def disturbance_at(t: float, q: np.ndarray) -> float:
-    """f_dphi(t) in rad."""
-    b = _sines_base(q)
+@njit
+def disturbance_at(t: float, q: np.ndarray, o: int = 0) -> float:
+    """f_dphi(t) in rad (task vector at offset o of q)."""
+    b = _sines_base(q, o)
     m = int(q[b])
+    b += 1
     f = 0.0
     for i in range(m):
-        f += q[b + 1 + m + i] * math.sin(q[b + 1 + i] * t + q[b + 1 + 2 * m + i])
+        f += q[b + _A * m + i] * math.sin(q[b + _W * m + i] * t + q[b + _P * m + i])
     return f
 
 
-@njit(cache=True)
-def disturbance_integrals(t0: float, h: float, q: np.ndarray) -> tuple[float, float]:
-    """Closed-form I1 = int_{t0}^{t0+h} f_d dt and I2 = int_{t0}^{t0+h} int_{t0}^{s} f_d dr ds.
+@njit
+def disturbance_step(t0: float, q: np.ndarray, o: int = 0) -> tuple[float, float, float]:
+    """Over the tick [t0, t0 + dt]: I1 = int f_d dt, I2 = int int f_d (from t0), and f_d at the
+    tick's end, in closed form.
 
-    For a sin(w t + p): I1 = a (cos th0 - cos th1) / w and
-    I2 = a (h cos th0 / w - (sin th1 - sin th0) / w^2), th = w t + p; the differences are
-    written with half-angle products to keep their precision.
+    For a sin(th), th = w t + p, h = w dt / 2, mid = th0 + h:
+    I1 = 2 a sin(h) sin(mid) / w,  I2 = a dt cos(th0) / w - 2 a sin(h) cos(mid) / w^2,
+    f_d(t0 + dt) = a sin(th0 + 2h). The sines are harmonics n of omega_0 = 2 pi / T_m
+    (Eq. 21), so sin/cos(th0) come from one sin/cos pair of omega_0 t0 by complex powers and
+    angle addition with constants packed once: one pair of libm calls a tick, not 33.
+    Harmonics above 255 would need more squarings: ``pack_task`` refuses them.
+    The task vector sits at offset o of q (no slicing in the tick).
     """
-    b = _sines_base(q)
+    b = _sines_base(q, o)
     m = int(q[b])
+    b += 1
+    x = q[b + _PER_SINE * m] * t0
+    # (cos, sin) of 2^j x, j = 0..7, by squaring: harmonics up to 255
+    c0 = math.cos(x)
+    s0 = math.sin(x)
+    c1, s1 = c0 * c0 - s0 * s0, 2.0 * c0 * s0
+    c2, s2 = c1 * c1 - s1 * s1, 2.0 * c1 * s1
+    c3, s3 = c2 * c2 - s2 * s2, 2.0 * c2 * s2
+    c4, s4 = c3 * c3 - s3 * s3, 2.0 * c3 * s3
+    c5, s5 = c4 * c4 - s4 * s4, 2.0 * c4 * s4
+    c6, s6 = c5 * c5 - s5 * s5, 2.0 * c5 * s5
+    c7, s7 = c6 * c6 - s6 * s6, 2.0 * c6 * s6
+    pc = (c0, c1, c2, c3, c4, c5, c6, c7)
+    ps = (s0, s1, s2, s3, s4, s5, s6, s7)
     i1 = 0.0
     i2 = 0.0
+    f1 = 0.0
     for i in range(m):
-        w = q[b + 1 + i]
-        a = q[b + 1 + m + i]
-        p = q[b + 1 + 2 * m + i]
-        th0 = w * t0 + p
-        half = 0.5 * w * h
-        sh = math.sin(half)
-        mid = th0 + half
-        # cos th0 - cos th1 = 2 sin(mid) sin(half);  sin th1 - sin th0 = 2 cos(mid) sin(half)
-        i1 += a * 2.0 * math.sin(mid) * sh / w
-        i2 += a * (h * math.cos(th0) / w - 2.0 * math.cos(mid) * sh / (w * w))
-    return i1, i2
+        n = int(q[b + _N * m + i])
+        cn = 1.0
+        sn = 0.0
+        j = 0
+        while n:
+            if n & 1:
+                cn, sn = cn * pc[j] - sn * ps[j], cn * ps[j] + sn * pc[j]
+            n >>= 1
+            j += 1
+        cp = q[b + _CP * m + i]
+        sp = q[b + _SP * m + i]
+        s0 = sn * cp + cn * sp
+        c0 = cn * cp - sn * sp
+        ch = q[b + _CH * m + i]
+        sh = q[b + _SH * m + i]
+        s_mid = s0 * ch + c0 * sh
+        c_mid = c0 * ch - s0 * sh
+        i1 += q[b + _C1 * m + i] * s_mid
+        i2 += q[b + _C2 * m + i] * c0 - q[b + _C3 * m + i] * c_mid
+        f1 += q[b + _A * m + i] * (s0 * q[b + _C2H * m + i] + c0 * q[b + _S2H * m + i])
+    return i1, i2, f1
 
 
-@njit(cache=True)
+@njit
 def _target_vec(t: np.ndarray, q: np.ndarray) -> np.ndarray:
     out = np.empty((4, t.size))
     for j in range(t.size):
@@ -135,7 +193,7 @@ def _target_vec(t: np.ndarray, q: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit(cache=True)
+@njit
 def _disturbance_vec(t: np.ndarray, q: np.ndarray) -> np.ndarray:
     out = np.empty(t.size)
     for j in range(t.size):
