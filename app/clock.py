@@ -3,7 +3,10 @@ verification); the lab's wall clock lives beside it with the same two methods.""
 
 from __future__ import annotations
 
+import sys
 import time
+
+import numpy as np
 
 
 class SimClock:
@@ -25,3 +28,156 @@ class SimClock:
 
     def stats(self) -> dict:
         return {"clock": "simulated", "late_ticks": 0}
+
+
+def lower_timer_slack() -> bool:
+    """Ask Linux for 1 ns timer slack so ``sleep`` wakes close to its deadline (the default
+    50 us slack is added to every wake-up). Elsewhere, or if refused, nothing changes."""
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        pr_set_timerslack = 29
+        return libc.prctl(pr_set_timerslack, ctypes.c_ulong(1), 0, 0, 0) == 0
+    except Exception:  # noqa: BLE001 - a missing libc symbol only costs precision
+        return False
+
+
+def tick_stats(
+    starts: np.ndarray,
+    dt: float,
+    cpu_s: float,
+    elapsed_s: float,
+    *,
+    late_threshold_s: float = 0.002,
+) -> dict:
+    """Timing figures of a run from its tick start times (s since start, tick k due at k*dt):
+    the numbers the lab quotes (mean period, p50/p99 |period - dt|, lateness, CPU)."""
+    n = int(starts.size)
+    out: dict = {
+        "ticks_timed": n,
+        "cpu_percent": 100.0 * cpu_s / elapsed_s if elapsed_s > 0 else float("nan"),
+    }
+    if n >= 2:
+        periods = np.diff(starts)
+        err = np.abs(periods - dt)
+        out["mean_period_ms"] = 1e3 * (starts[-1] - starts[0]) / (n - 1)
+        out["period_err_p50_ms"] = 1e3 * float(np.percentile(err, 50))
+        out["period_err_p99_ms"] = 1e3 * float(np.percentile(err, 99))
+        out["period_err_max_ms"] = 1e3 * float(err.max())
+    if n >= 1:
+        lateness = starts - dt * np.arange(n)
+        out["lateness_max_ms"] = 1e3 * float(lateness.max())
+        out["late_count"] = int(np.count_nonzero(lateness > late_threshold_s))
+        out["late_threshold_ms"] = 1e3 * late_threshold_s
+    return out
+
+
+class TickRecorder:
+    """Keeps every tick's start time in a preallocated array that doubles when full."""
+
+    def __init__(self, capacity: int = 6000) -> None:
+        self._starts = np.zeros(max(16, capacity))
+        self._n = 0
+        self._cpu0 = 0.0
+        self._cpu1: float | None = None
+        self._elapsed: float | None = None
+
+    def _record(self, t: float) -> None:
+        if self._n == self._starts.size:
+            self._starts = np.concatenate([self._starts, np.zeros(self._starts.size)])
+        self._starts[self._n] = t
+        self._n += 1
+
+    def tick_times(self) -> np.ndarray:
+        """Start time of every tick so far (s since start; the ``wall`` channel)."""
+        return self._starts[: self._n].copy()
+
+
+class WallClock(TickRecorder):
+    """The lab's clock: tick k starts at start + k*dt on ``time.perf_counter`` (monotonic).
+
+    It sleeps until ``spin_s`` before the deadline and spins the rest, because a sleep alone
+    wakes up to a millisecond late. Deadlines are absolute, so nothing drifts; a late tick
+    starts late (the loop counts it as a ``late_tick`` event) but the next deadline stays on
+    the grid, so ticks are never bunched up and simulated time is never skipped.
+    """
+
+    realtime = True
+
+    def __init__(
+        self,
+        rate_hz: float = 100.0,
+        *,
+        spin_s: float = 0.001,
+        capacity: int = 6000,
+        late_threshold_s: float = 0.002,
+    ) -> None:
+        super().__init__(capacity)
+        self.dt = 1.0 / rate_hz
+        self.spin_s = spin_s
+        self.late_threshold_s = late_threshold_s
+        self.timer_slack_lowered = False
+        self._t0 = 0.0
+
+    def start(self) -> None:
+        self.timer_slack_lowered = lower_timer_slack()
+        self._n = 0
+        self._cpu1 = self._elapsed = None
+        self._cpu0 = time.process_time()
+        self._t0 = time.perf_counter()
+
+    def wait(self, k: int) -> float:
+        deadline = self._t0 + k * self.dt
+        clock = time.perf_counter
+        left = deadline - clock()
+        if left > self.spin_s:
+            time.sleep(left - self.spin_s)
+        now = clock()
+        while now < deadline:
+            now = clock()
+        t = now - self._t0
+        self._record(t)
+        return t
+
+    def stop(self) -> None:
+        """Freeze CPU and elapsed time (``stats`` calls it if nobody did)."""
+        if self._cpu1 is None:
+            self._cpu1 = time.process_time()
+            self._elapsed = time.perf_counter() - self._t0
+
+    def stats(self) -> dict:
+        self.stop()
+        st = tick_stats(
+            self._starts[: self._n],
+            self.dt,
+            self._cpu1 - self._cpu0,
+            self._elapsed or 0.0,
+            late_threshold_s=self.late_threshold_s,
+        )
+        return {
+            "clock": "wall",
+            "spin_ms": 1e3 * self.spin_s,
+            "timer_slack_lowered": self.timer_slack_lowered,
+            **st,
+        }
+
+
+def timing_line(timing: dict) -> str:
+    """One human line of a run's tick timing (the figures the lab quotes)."""
+    if timing.get("clock") != "wall" or "mean_period_ms" not in timing:
+        return f"clock {timing.get('clock', '?')}"
+    s = (
+        f"wall clock: mean period {timing['mean_period_ms']:.4f} ms, |period-dt| "
+        f"p50 {timing['period_err_p50_ms']:.3f} ms p99 {timing['period_err_p99_ms']:.3f} ms "
+        f"max {timing['period_err_max_ms']:.2f} ms, late ticks {timing.get('late_ticks', 0)}, "
+        f"max lateness {timing['lateness_max_ms']:.2f} ms, CPU {timing['cpu_percent']:.1f} %"
+    )
+    if "render_p99_ms" in timing:
+        s += (
+            f"; render p50 {timing['render_p50_ms']:.2f} p99 {timing['render_p99_ms']:.2f} "
+            f"max {timing['render_max_ms']:.2f} ms, drawing every {timing['draw_every']} tick(s)"
+        )
+    return s

@@ -147,7 +147,9 @@ class Display:
     display_index: int = field(default=0, metadata=_rng(0))
     eye_height_ft: float = field(default=35.0, metadata=_pos())
     field_of_view_deg: float = field(default=60.0, metadata=_rng(10.0, 170.0))
+    camera_pitch_deg: float = field(default=8.0, metadata=_rng(-45.0, 45.0))
     score_seconds: float = field(default=3.0, metadata=_rng(0.0))
+    draw_every: int = field(default=0, metadata=_rng(0, 2))
 
 
 @dataclass(frozen=True)

@@ -65,8 +65,11 @@ display:                  # SPEC §11
   fullscreen: false
   display_index: 0
   eye_height_ft: 35.0
-  field_of_view_deg: 60.0
+  field_of_view_deg: 60.0   # across the window's width
+  camera_pitch_deg: 8.0     # fixed look-down of the eye, so the course fills the lower view
   score_seconds: 3.0      # how long the score screen stays after a run
+  draw_every: 0           # draw every tick (1), every other tick (2), or 0: decide from the
+                          # measured render time (every other tick if 100 Hz does not fit)
 
 motion:                   # SPEC §10
   roll_gain: 0.5

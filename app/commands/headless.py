@@ -30,13 +30,19 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--duration", type=float, default=None, metavar="S", help="run length (default 60)"
     )
+    p.add_argument(
+        "--realtime",
+        action="store_true",
+        help="pace the run on the wall clock at the tick rate (as the lab does), not as fast as "
+        "possible; prints the tick timing",
+    )
     add_config_arg(p)
     p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
     p.set_defaults(func=main)
 
 
 def main(args: argparse.Namespace) -> int:
-    from app.clock import SimClock
+    from app.clock import SimClock, WallClock, timing_line
     from app.errors import UsageError
     from app.loop import run
     from pilot_models.model_pilot import ModelPilot
@@ -56,7 +62,9 @@ def main(args: argparse.Namespace) -> int:
     )
     source = ModelPilot(cfg)
     sinks: list = []
-    outcome = run(cfg, SimClock(cfg.timing.rate_hz), source, sinks, seed=args.seed)
+    rate = cfg.timing.rate_hz
+    clock = WallClock(rate, capacity=cfg.timing.ticks()) if args.realtime else SimClock(rate)
+    outcome = run(cfg, clock, source, sinks, seed=args.seed)
     summary = {
         "pilot": source.model,
         "disturbance_std_deg": cfg.disturbance.gain,
@@ -70,6 +78,8 @@ def main(args: argparse.Namespace) -> int:
         "max_ey_m": outcome.metrics["max_ey_m"],
         "measurement_window_s": [cfg.timing.measurement_start_s, cfg.timing.duration_s],
     }
+    if args.realtime:
+        summary["timing"] = outcome.timing
     if args.json:
         print_json(summary)
     else:
@@ -82,4 +92,6 @@ def main(args: argparse.Namespace) -> int:
             f"  RMS(e_y) = {summary['rms_ey_m']:.4f} m   max|e_y| = {summary['max_ey_m']:.4f} m"
             f"   (window {cfg.timing.measurement_start_s:g}-{cfg.timing.duration_s:g} s)"
         )
+        if args.realtime:
+            print("  " + timing_line(outcome.timing))
     return 0 if outcome.complete else 1

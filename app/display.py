@@ -1,0 +1,204 @@
+"""The lab's display: one pygame window kept open across runs, and the sink that draws the
+scene into it every tick (or every other tick if 100 Hz drawing does not fit).
+
+The display sink is also the one place that drains the pygame event queue, once per tick
+after drawing (``io_devices.sdl.PUMP``): Esc or closing the window stops the run
+("stopped by operator"); the joystick source hears its unplug event from the same pump.
+Inputs therefore see device state from the end of the previous tick, under 10 ms old.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import time
+
+import numpy as np
+
+from app.config import Config
+from app.loop import Outcome, RunAborted, RunInfo, SinkBase
+from io_devices.sdl import PUMP, EventPump, init_pygame
+from plant import channels as ch
+
+
+def _pct(a: np.ndarray, q: float) -> float:
+    return float(np.percentile(a, q)) if a.size else float("nan")
+
+
+class Window:
+    """The pygame window (size, fullscreen and display index from the config's ``display``).
+    A session opens it once and flies many runs in it."""
+
+    def __init__(self, cfg: Config, title: str = "lrsim") -> None:
+        pygame = init_pygame()
+        self.pygame = pygame
+        d = cfg.display
+        n_displays = pygame.display.get_num_displays()
+        if d.display_index >= n_displays:
+            from app.errors import UsageError
+
+            raise UsageError(
+                f"display.display_index {d.display_index}: only {n_displays} display(s)"
+            )
+        flags = pygame.FULLSCREEN if d.fullscreen else 0
+        size = (0, 0) if d.fullscreen else (d.width, d.height)
+        self.surface = pygame.display.set_mode(size, flags, display=d.display_index, vsync=0)
+        pygame.display.set_caption(title)
+        self.width, self.height = self.surface.get_size()
+        from scenes.canvas import SurfaceCanvas
+
+        self.canvas = SurfaceCanvas(self.surface)
+        self.open = True
+
+    def flip(self) -> None:
+        self.pygame.display.flip()
+
+    def show(self, draw, seconds: float, pump: EventPump = PUMP, until_key: bool = True) -> str:
+        """Draw a still screen (``draw(canvas)``) and hold it for ``seconds`` while keeping the
+        window responsive; returns "timeout", "key" (any key/trigger, if ``until_key``) or
+        "quit" (Esc / window closed)."""
+        pygame = self.pygame
+        draw(self.canvas)
+        self.flip()
+        end = time.perf_counter() + seconds
+        while True:
+            for e in pump.pump():
+                if e.type == pygame.QUIT or (e.type == pygame.KEYDOWN and e.key == pygame.K_ESCAPE):
+                    return "quit"
+                if until_key and e.type in (
+                    pygame.KEYDOWN,
+                    pygame.JOYBUTTONDOWN,
+                    pygame.MOUSEBUTTONDOWN,
+                ):
+                    return "key"
+            if time.perf_counter() >= end:
+                return "timeout"
+            time.sleep(0.01)
+
+    def wait_start(self, pump: EventPump = PUMP) -> bool:
+        """Hold the "press the trigger" screen until a joystick button, a key or a click;
+        False if the operator pressed Esc or closed the window."""
+        from scenes.overlay import draw_start
+
+        return self.show(draw_start, math.inf, pump) == "key"
+
+    def close(self) -> None:
+        if self.open:
+            self.pygame.display.quit()
+            self.open = False
+
+
+class DisplaySink(SinkBase):
+    """Draws frame k into the window, measures render time, pumps events, keeps screenshots.
+
+    ``draw_every`` 1 or 2 fixes the drawing rate; 0 (auto) draws every tick and switches to
+    every other tick for the rest of the run if the median render time of the first 100
+    drawn frames exceeds 40 % of the tick (so drawing can never make ticks late).
+    """
+
+    AUTO_FRAMES = 100
+    AUTO_BUDGET = 0.4
+
+    def __init__(
+        self,
+        window: Window,
+        scene,
+        cfg: Config,
+        *,
+        screenshots: str | None = None,
+        screenshot_times: tuple[float, ...] = (),
+        pump: EventPump = PUMP,
+        show_score: bool = True,
+    ) -> None:
+        self.window = window
+        self.scene = scene
+        self.cfg = cfg
+        self.pump = pump
+        self.screenshot_dir = screenshots
+        self.screenshot_times = tuple(screenshot_times)
+        self.show_score = show_score
+        self.draw_every_cfg = cfg.display.draw_every
+        self.saved: list[str] = []
+        self._render = np.zeros(0)
+        self._n_render = 0
+
+    def start(self, run: RunInfo) -> None:
+        self.timeline = run.timeline
+        self.draw_every = self.draw_every_cfg or 1
+        self.switched_at: int | None = None
+        self._render = np.zeros(run.timeline.n_ticks + 1)
+        self._n_render = 0
+        self._shots = {run.timeline.tick_of(t): t for t in self.screenshot_times}
+        self._pending_shots: list[tuple[float, object]] = []
+        self._abort_reason: str | None = None
+        self._pygame = self.window.pygame
+
+    def on_event(self, k: int, name: str, data: dict) -> None:
+        if name == "abort":
+            self._abort_reason = data.get("reason", "")
+
+    def on_frame(self, k: int, frame: np.ndarray) -> None:
+        from scenes.state import SceneState
+
+        shot = k in self._shots
+        if k % self.draw_every == 0 or shot:
+            t0 = time.perf_counter()
+            state = SceneState.from_frame(frame, self.timeline.countdown(frame[ch.T]))
+            self.scene.draw(self.window.canvas, state)
+            self.window.flip()
+            self._render[self._n_render] = time.perf_counter() - t0
+            self._n_render += 1
+            if shot:
+                self._pending_shots.append((self._shots[k], self.window.surface.copy()))
+            if (
+                self.draw_every_cfg == 0
+                and self.switched_at is None
+                and self._n_render == self.AUTO_FRAMES
+                and np.median(self._render[: self._n_render]) > self.AUTO_BUDGET * self.timeline.dt
+            ):
+                self.draw_every = 2
+                self.switched_at = k
+        pygame = self._pygame
+        for e in self.pump.pump():
+            if e.type == pygame.QUIT or (e.type == pygame.KEYDOWN and e.key == pygame.K_ESCAPE):
+                raise RunAborted("stopped by operator")
+
+    def render_times(self) -> np.ndarray:
+        """Seconds per drawn frame (draw + flip), in order."""
+        return self._render[: self._n_render].copy()
+
+    def stats(self) -> dict:
+        r = self._render[: self._n_render] * 1e3
+        return {
+            "render_frames": int(r.size),
+            "render_p50_ms": _pct(r, 50),
+            "render_p99_ms": _pct(r, 99),
+            "render_max_ms": float(r.max()) if r.size else float("nan"),
+            "draw_every": self.draw_every,
+            "draw_every_switched_at_tick": self.switched_at,
+            "window": [self.window.width, self.window.height],
+            "scene": getattr(self.scene, "name", type(self.scene).__name__),
+        }
+
+    def close(self, outcome: Outcome) -> None:
+        if self.screenshot_dir and self._pending_shots:
+            os.makedirs(self.screenshot_dir, exist_ok=True)
+            for t, surf in self._pending_shots:
+                name = os.path.join(
+                    self.screenshot_dir, f"{getattr(self.scene, 'name', 'scene')}_t{t:06.2f}.png"
+                )
+                self._pygame.image.save(surf, name)
+                self.saved.append(name)
+        self._pending_shots = []
+        if not self.show_score or not self.window.open:
+            return
+        from scenes import overlay
+
+        secs = self.cfg.display.score_seconds
+        if outcome.complete:
+            self.window.show(lambda c: overlay.draw_score(c, outcome.metrics), secs, self.pump)
+        else:
+            detail = "" if outcome.reason == "stopped by operator" else "the run was aborted"
+            self.window.show(
+                lambda c: overlay.draw_message(c, outcome.reason, detail), secs, self.pump
+            )

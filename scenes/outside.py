@@ -1,0 +1,266 @@
+"""The out-of-the-window view (SPEC §11, the paper's Fig. 11): the ADS-33 lateral reposition
+course seen from the helicopter hovering at 35 ft.
+
+World frame: x to the right along the course (m, the helicopter's y and the target's f_t
+live on it), height above the ground, depth straight ahead. The eye is at (y, h, 0), looks
+ahead pitched down by a fixed angle, and rolls with phi. The red poles stand at fixed course
+positions; the white target circle at f_t and the smaller red helicopter circle at y stand in
+the world at the same depth in front of the poles, so e_y is the gap between them. The
+countdown sits high in the sky, clear of the poles and circles.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from app.config import Config
+from scenes import overlay
+from scenes.canvas import Canvas
+from scenes.state import SceneState
+
+FT = 0.3048
+
+SKY_TOP = (38, 84, 156)
+SKY_HORIZON = (190, 214, 236)
+GROUND_NEAR = (74, 112, 52)
+GROUND_FAR = (150, 168, 140)
+GRID = (58, 90, 42)
+POLE = (205, 28, 28)
+POLE_DARK = (120, 14, 14)
+TARGET = (255, 255, 255)
+HELI = (230, 20, 20)
+OUTLINE = (20, 20, 20)
+COURSE_LINE = (214, 206, 170)
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A pinhole camera: eye height, fixed pitch down, field of view across the width."""
+
+    width: int
+    height: int
+    eye_height_m: float
+    fov_deg: float
+    pitch_down_deg: float
+
+    @property
+    def focal_px(self) -> float:
+        return 0.5 * self.width / math.tan(math.radians(self.fov_deg) / 2)
+
+    def project(self, dx, height, depth, phi: float):
+        """Screen (sx, sy) and camera depth of world points at lateral offset dx (m, from the
+        eye), height above ground and depth ahead; arrays welcome. Roll right (phi > 0)
+        turns the world anticlockwise on the screen."""
+        dx = np.asarray(dx, dtype=float)
+        dy = np.asarray(height, dtype=float) - self.eye_height_m
+        dz = np.asarray(depth, dtype=float)
+        th = math.radians(self.pitch_down_deg)
+        c, s = math.cos(th), math.sin(th)
+        y1 = dy * c + dz * s
+        z1 = dz * c - dy * s
+        cp, sp = math.cos(phi), math.sin(phi)
+        xc = dx * cp - y1 * sp
+        yc = dx * sp + y1 * cp
+        f = self.focal_px
+        zs = np.maximum(z1, 1e-6)
+        return self.width / 2 + f * xc / zs, self.height / 2 - f * yc / zs, z1
+
+    def horizon(self, phi: float) -> tuple[tuple[float, float], tuple[float, float]]:
+        """The horizon's point straight ahead and its unit direction on the screen."""
+        th = math.radians(self.pitch_down_deg)
+        f = self.focal_px
+        t = math.tan(th)
+        # Straight ahead at infinity y1/z1 = tan(th): xc/z1 = -tan(th) sin(phi), yc/z1 = ...
+        hx = self.width / 2 + f * (-t * math.sin(phi))
+        hy = self.height / 2 - f * (t * math.cos(phi))
+        return (hx, hy), (math.cos(phi), -math.sin(phi))
+
+
+@dataclass(frozen=True)
+class Course:
+    """Where the fixed objects stand (m)."""
+
+    distance_m: float = 121.92
+    pole_spacing_m: float = 50 * FT
+    pole_depth_m: float = 60.0
+    pole_height_m: float = 7.0
+    end_pole_height_m: float = 10.0
+    pole_width_m: float = 0.5
+    circle_depth_m: float = 36.0
+    circle_height_m: float = 3.5
+    target_radius_m: float = 1.6
+    heli_radius_m: float = 0.9
+    margin_m: float = 90.0
+
+    def pole_positions(self) -> np.ndarray:
+        n0 = -int(self.margin_m // self.pole_spacing_m)
+        n1 = int((self.distance_m + self.margin_m) // self.pole_spacing_m)
+        return np.arange(n0, n1 + 1) * self.pole_spacing_m
+
+    def is_end_pole(self, x: float) -> bool:
+        return abs(x) < 1e-6 or abs(x - self.distance_m) < 1e-6
+
+
+def _mix(a, b, w: float):
+    return tuple(int(round(a[i] + (b[i] - a[i]) * w)) for i in range(3))
+
+
+class OutsideScene:
+    """Draws a ``SceneState`` as the out-of-the-window view."""
+
+    name = "outside"
+    SKY_BANDS = 8
+    GROUND_DEPTHS = (12.0, 16.0, 21.0, 28.0, 38.0, 52.0, 75.0, 110.0, 170.0, 280.0, 500.0, 1000.0)
+    GRID_SPACING_M = 10.0
+    GRID_HALF_SPAN_M = 160.0
+
+    def __init__(self, cam: Camera, course: Course | None = None) -> None:
+        self.cam = cam
+        self.course = course or Course()
+        self._poles = self.course.pole_positions()
+        self._depths = np.array(self.GROUND_DEPTHS)
+
+    @classmethod
+    def from_config(cls, cfg: Config, width: int | None = None, height: int | None = None):
+        d = cfg.display
+        cam = Camera(
+            width or d.width,
+            height or d.height,
+            d.eye_height_ft * FT,
+            d.field_of_view_deg,
+            d.camera_pitch_deg,
+        )
+        return cls(cam, Course(distance_m=cfg.target.distance_m))
+
+    # geometry, also used by the tests ------------------------------------------------
+    def circle_screen(self, x_world: float, state: SceneState, radius_m: float):
+        """Screen centre and radius of a course circle standing at x_world."""
+        c = self.course
+        sx, sy, z = self.cam.project(
+            x_world - state.y, c.circle_height_m, c.circle_depth_m, state.phi
+        )
+        return (float(sx), float(sy)), self.cam.focal_px * radius_m / float(z)
+
+    def pole_quads(self, state: SceneState) -> list[tuple[float, list[tuple[float, float]]]]:
+        """(x_world, corners) of every pole that is at least partly in view."""
+        c = self.course
+        xs = self._poles
+        half = c.pole_width_m / 2
+        hts = np.where(
+            (np.abs(xs) < 1e-6) | (np.abs(xs - c.distance_m) < 1e-6),
+            c.end_pole_height_m,
+            c.pole_height_m,
+        )
+        dx = np.concatenate([xs - half, xs + half, xs + half, xs - half]) - state.y
+        hh = np.concatenate([np.zeros_like(xs), np.zeros_like(xs), hts, hts])
+        sx, sy, _ = self.cam.project(dx, hh, c.pole_depth_m, state.phi)
+        n = xs.size
+        out = []
+        W, H = self.cam.width, self.cam.height
+        for i in range(n):
+            px = sx[i::n]
+            py = sy[i::n]
+            if px.max() < 0 or px.min() > W or py.max() < 0 or py.min() > H:
+                continue
+            out.append((float(xs[i]), [(float(a), float(b)) for a, b in zip(px, py)]))
+        return out
+
+    # drawing -----------------------------------------------------------------------
+    def _band(self, canvas: Canvas, color, h0, d, n, a: float, b: float, L: float) -> None:
+        """Fill the strip between offsets a and b (px, along the up-normal n) of the
+        horizon line through h0 with direction d, reaching L px either side of h0."""
+        pts = []
+        for off, s in ((a, -L), (a, L), (b, L), (b, -L)):
+            pts.append((h0[0] + s * d[0] + off * n[0], h0[1] + s * d[1] + off * n[1]))
+        canvas.polygon(color, pts)
+
+    def draw(self, canvas: Canvas, state: SceneState) -> None:
+        cam = self.cam
+        phi = state.phi
+        h0, d = cam.horizon(phi)
+        n = (-math.sin(phi), -math.cos(phi))  # up, towards the sky
+        W, H = cam.width, cam.height
+        # How far the screen reaches from h0 along n (up) and -n, and along the horizon:
+        # strips are cut to that, so no polygon is much bigger than the window.
+        corners = ((0.0, 0.0), (W, 0.0), (0.0, H), (W, H))
+        ups = [(x - h0[0]) * n[0] + (y - h0[1]) * n[1] for x, y in corners]
+        alo = [(x - h0[0]) * d[0] + (y - h0[1]) * d[1] for x, y in corners]
+        L = max(abs(v) for v in alo) + 2.0
+        top, bottom = max(ups) + 2.0, min(ups) - 2.0
+        # Sky: deep blue everywhere, then hazy bands down to the horizon.
+        canvas.fill(SKY_TOP)
+        k = self.SKY_BANDS
+        span = 0.75 * H
+        for i in range(k - 1, -1, -1):
+            a = span * (i / k) ** 1.5
+            b = span * ((i + 1) / k) ** 1.5 + 1.0
+            if a > top:
+                continue
+            col = _mix(SKY_HORIZON, SKY_TOP, ((i + 0.5) / k) ** 0.9)
+            self._band(canvas, col, h0, d, n, a, min(b, top), L)
+        # Ground: strips of constant depth (parallel to the horizon), far and hazy to near.
+        depths = self.GROUND_DEPTHS
+        gx, gy, _ = cam.project(0.0, 0.0, self._depths, phi)
+        offs = ((gx - h0[0]) * n[0] + (gy - h0[1]) * n[1]).tolist()
+        prev = 0.5
+        if bottom < 0.0:
+            for j in range(len(depths) - 1, -1, -1):
+                z = depths[j]
+                w = min(1.0, math.log(z / depths[0]) / math.log(depths[-1] / depths[0]))
+                col = _mix(GROUND_NEAR, GROUND_FAR, w**0.8)
+                if j % 2:
+                    col = _mix(col, (0, 0, 0), 0.06)
+                lo = max(offs[j], bottom)
+                self._band(canvas, col, h0, d, n, lo, prev, L)
+                prev = offs[j] + 0.5
+                if lo <= bottom:
+                    break
+            if prev - 0.5 > bottom:
+                self._band(canvas, GROUND_NEAR, h0, d, n, bottom, prev, L)
+        self._grid(canvas, state)
+        self._course_line(canvas, state)
+        for _x, quad in self.pole_quads(state):
+            canvas.polygon(POLE, quad)
+            # a dark band near the top makes each pole read as an object, not a stripe
+            top = [quad[3], quad[2]]
+            mid = [_lerp(quad[2], quad[1], 0.18), _lerp(quad[3], quad[0], 0.18)]
+            canvas.polygon(POLE_DARK, [top[0], top[1], mid[0], mid[1]])
+        c = self.course
+        ct, rt = self.circle_screen(state.f_t, state, c.target_radius_m)
+        ch_, rh = self.circle_screen(state.y, state, c.heli_radius_m)
+        canvas.circle(OUTLINE, ct, rt + 2.0)
+        canvas.circle(TARGET, ct, rt)
+        canvas.circle(OUTLINE, ch_, rh + 1.5)
+        canvas.circle(HELI, ch_, rh)
+        overlay.draw_countdown(canvas, state.countdown)
+
+    def _grid(self, canvas: Canvas, state: SceneState) -> None:
+        """Ground lines along the depth at every 10 m of the course: they converge on the
+        horizon and slide sideways as the helicopter moves (the lateral speed cue)."""
+        sp = self.GRID_SPACING_M
+        x0 = math.floor((state.y - self.GRID_HALF_SPAN_M) / sp) * sp
+        xs = x0 + sp * np.arange(int(2 * self.GRID_HALF_SPAN_M / sp) + 2)
+        dx = xs - state.y
+        near = 4.0
+        far = 420.0
+        ax, ay, _ = self.cam.project(dx, 0.0, near, state.phi)
+        bx, by, _ = self.cam.project(dx, 0.0, far, state.phi)
+        for i in range(xs.size):
+            canvas.line(GRID, (ax[i], ay[i]), (bx[i], by[i]))
+
+    def _course_line(self, canvas: Canvas, state: SceneState) -> None:
+        """A painted strip on the ground along the course, at the circles' depth."""
+        c = self.course
+        xa, xb = -c.margin_m, c.distance_m + c.margin_m
+        z0, z1 = c.circle_depth_m - 0.6, c.circle_depth_m + 0.6
+        px, py, _ = self.cam.project(
+            np.array([xa, xb, xb, xa]) - state.y, 0.0, np.array([z0, z0, z1, z1]), state.phi
+        )
+        canvas.polygon(COURSE_LINE, list(zip(px.tolist(), py.tolist())))
+
+
+def _lerp(a, b, w: float):
+    return (a[0] + (b[0] - a[0]) * w, a[1] + (b[1] - a[1]) * w)
