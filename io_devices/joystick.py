@@ -94,8 +94,10 @@ class JoystickSource:
                 self._lost = True
 
     def axis_value(self) -> float:
-        """The raw axis reading in [-1, 1] (as SDL saw it at the last event pump)."""
-        return float(self._joy.get_axis(self.axis))
+        """The axis reading in [-1, 1] as SDL saw it at the last event pump. pygame divides
+        SDL's -32768..32767 by 32768, so full right would read 0.99997; rescaled by
+        32768/32767 both ends reach full travel (left's -1.00003 is clamped)."""
+        return max(-1.0, min(1.0, float(self._joy.get_axis(self.axis)) * (32768.0 / 32767.0)))
 
     def reset(self, seed: int) -> None:
         if self._lost or self._joy is None:

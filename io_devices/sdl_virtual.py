@@ -65,8 +65,8 @@ def _load() -> ctypes.CDLL:
 
 
 def axis_to_raw(value: float) -> int:
-    """An axis value in [-1, 1] as SDL's signed 16-bit reading (pygame divides by 32767;
-    -1 reads -32768/32767, a hair beyond full, which the stick mapping clamps)."""
+    """An axis value in [-1, 1] as SDL's signed 16-bit reading: +1 is 32767, -1 is -32768
+    (the joystick source reads raw/32767, clamped)."""
     v = max(-1.0, min(1.0, float(value)))
     return -32768 if v <= -1.0 else int(round(v * 32767))
 

@@ -11,9 +11,7 @@ from app.config import Config, load_config
 
 
 def add_config_arg(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--config", metavar="FILE", help="YAML file overriding any part of the defaults"
-    )
+    p.add_argument("--config", metavar="FILE", help="YAML file overriding any part of the defaults")
 
 
 def config_from_args(args: argparse.Namespace, **overrides: Any) -> Config:

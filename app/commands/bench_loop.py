@@ -1,0 +1,131 @@
+"""``lrsim bench loop``: the same loop (model pilot, exact plant, no sinks) paced three ways
+side by side: our ``WallClock``, ``pygame.time.Clock.tick(100)`` and
+``Clock.tick_busy_loop(100)``. Every figure comes from each tick's recorded start time."""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--seconds", type=float, default=5.0, help="length of each run (default 5)")
+    p.add_argument(
+        "--repeats", type=int, default=3, help="runs per pacing, interleaved (default 3)"
+    )
+    p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
+
+
+class PygameClock:
+    """Clock-protocol adapter over ``pygame.time.Clock``: ``tick`` (SDL_Delay, ms steps) or
+    ``tick_busy_loop`` (spins), so they can pace the very same loop."""
+
+    realtime = True
+
+    def __init__(self, rate_hz: float, busy: bool, capacity: int) -> None:
+        from app.clock import TickRecorder
+        from io_devices.sdl import init_pygame
+
+        self._pg = init_pygame()
+        self.rate = rate_hz
+        self.dt = 1.0 / rate_hz
+        self.busy = busy
+        self._rec = TickRecorder(capacity)
+
+    def start(self) -> None:
+        self._clock = self._pg.time.Clock()
+        self._tick = self._clock.tick_busy_loop if self.busy else self._clock.tick
+        self._cpu0 = time.process_time()
+        self._t0 = time.perf_counter()
+
+    def wait(self, k: int) -> float:
+        self._tick(self.rate)
+        t = time.perf_counter() - self._t0
+        self._rec._record(t)
+        return t
+
+    def tick_times(self) -> np.ndarray:
+        return self._rec.tick_times()
+
+    def stats(self) -> dict:
+        from app.clock import tick_stats
+
+        elapsed = time.perf_counter() - self._t0
+        st = tick_stats(self.tick_times(), self.dt, time.process_time() - self._cpu0, elapsed)
+        return {"clock": "pygame.tick_busy_loop" if self.busy else "pygame.tick", **st}
+
+
+def measure(kind: str, seconds: float, cfg) -> dict:
+    from app.clock import WallClock
+    from app.commands.run import warm_up
+    from app.loop import run
+    from pilot_models.model_pilot import ModelPilot
+    from plant.helicopter import Plant
+
+    n = cfg.timing.ticks(seconds)
+    rate = cfg.timing.rate_hz
+    clock = (
+        WallClock(rate, capacity=n) if kind == "wallclock" else PygameClock(rate, kind == "busy", n)
+    )
+    src = ModelPilot(cfg)
+    plant = Plant.from_config(cfg)
+    warm_up(plant, src)
+    out = run(cfg, clock, src, [], duration_s=seconds, plant=plant)
+    t = clock.tick_times()
+    return {
+        "mean_rate_hz": (t.size - 1) / (t[-1] - t[0]),
+        "mean_period_ms": out.timing["mean_period_ms"],
+        "p99_period_err_ms": out.timing["period_err_p99_ms"],
+        "cpu_percent": out.timing["cpu_percent"],
+        "late_ticks": out.timing["late_ticks"],
+    }
+
+
+LABELS = {
+    "wallclock": "lrsim WallClock",
+    "tick": "pygame Clock.tick(100)",
+    "busy": "pygame Clock.tick_busy_loop(100)",
+}
+
+
+def main(args: argparse.Namespace) -> int:
+    from app.commands.common import print_json
+    from app.config import load_config
+    from app.errors import UsageError
+
+    if not (0.2 <= args.seconds <= 600):
+        raise UsageError(f"--seconds {args.seconds}: must be within 0.2..600")
+    if not (1 <= args.repeats <= 50):
+        raise UsageError(f"--repeats {args.repeats}: must be within 1..50")
+    cfg = load_config(getattr(args, "config", None))
+    runs: dict[str, list[dict]] = {k: [] for k in LABELS}
+    for _ in range(args.repeats):
+        for kind in LABELS:
+            runs[kind].append(measure(kind, args.seconds, cfg))
+    med = {
+        kind: {key: float(np.median([r[key] for r in rs])) for key in rs[0]}
+        for kind, rs in runs.items()
+    }
+    if args.json:
+        print_json({"seconds": args.seconds, "repeats": args.repeats, "median": med})
+        return 0
+    print(
+        f"same loop, {args.seconds:g} s runs x {args.repeats}, medians "
+        f"(target {cfg.timing.rate_hz:g} Hz):"
+    )
+    print(f"  {'pacing':34s} {'rate Hz':>9s} {'p99 |T-dt| ms':>14s} {'CPU %':>7s} {'late':>6s}")
+    for kind, label in LABELS.items():
+        m = med[kind]
+        print(
+            f"  {label:34s} {m['mean_rate_hz']:9.3f} {m['p99_period_err_ms']:14.3f} "
+            f"{m['cpu_percent']:7.1f} {m['late_ticks']:6.0f}"
+        )
+    w, t = med["wallclock"], med["tick"]
+    print(
+        f"  rate error: WallClock {abs(w['mean_rate_hz'] - cfg.timing.rate_hz):.3f} Hz vs "
+        f"tick {abs(t['mean_rate_hz'] - cfg.timing.rate_hz):.3f} Hz; CPU vs busy loop "
+        f"{w['cpu_percent'] / max(med['busy']['cpu_percent'], 1e-9):.2f}x"
+    )
+    return 0

@@ -1,0 +1,67 @@
+"""Keyboard ramp and mouse mapping; the Esc key through the real SDL event queue."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from app.commands.run import fly_run, open_window
+from app.loop import SinkBase
+from io_devices.keyboard import KeyboardSource, MouseSource
+
+DEG17 = math.radians(17.0)
+
+
+def test_keyboard_ramp_is_rate_limited(cfg):
+    src = KeyboardSource(cfg)  # 2 axis units per second at 100 Hz: 0.02 per tick
+    vals = [src.advance(False, True) for _ in range(60)]
+    assert vals[0] == pytest.approx(0.02)
+    assert vals[49] == pytest.approx(1.0) and vals[59] == 1.0
+    back = [src.advance(False, False) for _ in range(25)]
+    assert back[24] == pytest.approx(0.5)
+    both = src.advance(True, True)  # both keys: back towards centre
+    assert both == pytest.approx(0.48)
+    src.reset(0)
+    assert src.value == 0.0
+
+
+def test_keyboard_source_reads_deflection(cfg):
+    src = KeyboardSource(cfg, invert=True)
+    src.value = 0.5
+    assert src.mapping.axis_to_deflection(src.advance(False, False), invert=True) == pytest.approx(
+        -0.48 * DEG17
+    )
+
+
+def test_mouse_maps_width_to_full_travel(cfg):
+    src = MouseSource(cfg, width=1281)
+    assert src.axis_of(0) == -1.0 and src.axis_of(640) == 0.0 and src.axis_of(1280) == 1.0
+
+
+class PressEsc(SinkBase):
+    def __init__(self, at: int) -> None:
+        self.at = at
+
+    def on_frame(self, k, frame):
+        if k == self.at:
+            import pygame
+
+            pygame.event.post(
+                pygame.event.Event(
+                    pygame.KEYDOWN, key=pygame.K_ESCAPE, mod=0, unicode="\x1b", scancode=41
+                )
+            )
+
+
+def test_escape_stops_the_run(cfg):
+    from pilot_models.model_pilot import ModelPilot
+
+    c = cfg.replace(**{"display.score_seconds": 0.0, "display.width": 320, "display.height": 180})
+    w = open_window(c)
+    try:
+        out = fly_run(c, ModelPilot(c), w, sinks=[PressEsc(10)], duration_s=2.0)
+    finally:
+        w.close()
+    assert not out.complete and out.reason == "stopped by operator"
+    assert out.ticks == 11  # posted at tick 10 by a later sink; the pump of tick 11 sees it
