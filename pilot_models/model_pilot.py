@@ -78,13 +78,13 @@ def pack_pilot(cfg: Config, model: str | None = None, remnant: bool | None = Non
     return q
 
 
-@njit
+@njit(inline="always")
 def state_size(q: np.ndarray) -> int:
     """Length of the pilot's state vector (tick count, delay rings, filter states)."""
     return 1 + 2 * (int(q[_NEY]) + 1) + (int(q[_NEPHI]) + 1) + 2 + 3
 
 
-@njit
+@njit(inline="always")
 def pilot_read_impl(fr: np.ndarray, s: np.ndarray, q: np.ndarray, w: float) -> float:
     """One tick of the pilot: reads frame ``fr``, updates state ``s``, writes the remnant
     channel, returns the stick deflection (rad) for the wanted u (the loop clamps it)."""

@@ -38,7 +38,7 @@ def pack_plant(cfg: Config, gain: float | None = None) -> np.ndarray:
     return np.concatenate([np.asarray(head, dtype=np.float64), pack_task(cfg, gain)])
 
 
-@njit
+@njit(inline="always")
 def fill_outputs(fr: np.ndarray, p: np.ndarray, f_d: float) -> None:
     """Derived channels of a frame whose t, phi_u, y, y_dot are set (f_d: f_dphi at t)."""
     t = fr[ch.T]
@@ -54,14 +54,14 @@ def fill_outputs(fr: np.ndarray, p: np.ndarray, f_d: float) -> None:
     fr[ch.E_Y] = f - fr[ch.Y]
 
 
-@njit
+@njit(inline="always")
 def reset_impl(fr: np.ndarray, p: np.ndarray) -> None:
     """Frame 0: phi_u = y = y_dot = 0 at t = 0 (the disturbance acts from t = 0)."""
     fr[:] = 0.0
     fill_outputs(fr, p, disturbance_at(0.0, p, _TASK))
 
 
-@njit
+@njit(inline="always")
 def clamp_stick(stick: float, smax: float) -> float:
     """Clamp a stick deflection to +-smax; NaN (a broken device) becomes neutral."""
     if stick != stick:
@@ -73,20 +73,48 @@ def clamp_stick(stick: float, smax: float) -> float:
     return stick
 
 
-@njit
+@njit(inline="always")
 def tick_impl(k: int, cur: np.ndarray, nxt: np.ndarray, stick: float, p: np.ndarray) -> None:
     """Apply ``stick`` at tick k (fills cur's stick and u) and advance to frame k+1 (nxt)."""
+    i1, i2, f_d1 = disturbance_step(k * p[_DT], p, _TASK)
+    tick_core(k, cur, nxt, stick, p, i1, i2, f_d1)
+
+
+@njit(inline="always")
+def disturbance_table(p: np.ndarray, n: int) -> np.ndarray:
+    """The disturbance terms of ``tick_impl`` for ticks 0..n-1, as rows (I1, I2, f_d at the
+    tick's end): the batch kernel reuses them across models and seeds of a sweep."""
+    out = np.empty((n, 3))
+    dt = p[_DT]
+    for k in range(n):
+        i1, i2, f_d1 = disturbance_step(k * dt, p, _TASK)
+        out[k, 0] = i1
+        out[k, 1] = i2
+        out[k, 2] = f_d1
+    return out
+
+
+@njit(inline="always")
+def tick_core(
+    k: int,
+    cur: np.ndarray,
+    nxt: np.ndarray,
+    stick: float,
+    p: np.ndarray,
+    i1: float,
+    i2: float,
+    f_d1: float,
+) -> None:
+    """The exact step given the disturbance's integrals over the tick (i1, i2) and its value
+    at the tick's end (f_d1)."""
     dt = p[_DT]
     s = clamp_stick(stick, p[_SMAX])
     u = p[_SGAIN] * s
     cur[ch.STICK] = s
     cur[ch.U] = u
-    kphi = p[_KCPHI]
     kcy = p[_KCY]
-    t0 = k * dt
     phi_u0 = cur[ch.PHI_U]
-    i1, i2, f_d1 = disturbance_step(t0, p, _TASK)
-    ru = kphi * u  # phi_u rate over the tick
+    ru = p[_KCPHI] * u  # phi_u rate over the tick
     nxt[ch.T] = (k + 1) * dt
     nxt[ch.PHI_U] = phi_u0 + ru * dt
     nxt[ch.Y_DOT] = cur[ch.Y_DOT] + kcy * (phi_u0 * dt + 0.5 * ru * dt * dt + i1)

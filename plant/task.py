@@ -63,7 +63,7 @@ def pack_task(cfg: Config, gain: float | None = None) -> np.ndarray:
     return np.asarray(vec, dtype=np.float64)
 
 
-@njit
+@njit(inline="always")
 def smooth_step(tau: float, D: float, T: float) -> tuple[float, float, float, float]:
     """s(tau) = D (35x^4 - 84x^5 + 70x^6 - 20x^7), x = clip(tau/T, 0, 1), and its first three
     time derivatives (zero outside the reposition)."""
@@ -87,7 +87,7 @@ def smooth_step(tau: float, D: float, T: float) -> tuple[float, float, float, fl
     return s, sd, sdd, sddd
 
 
-@njit
+@njit(inline="always")
 def target_at(t: float, q: np.ndarray, o: int = 0) -> tuple[float, float, float, float]:
     """f_t and its first three derivatives at time t (task vector at offset o of q)."""
     D = q[o + _D]
@@ -108,12 +108,12 @@ def target_at(t: float, q: np.ndarray, o: int = 0) -> tuple[float, float, float,
     return f, fd, fdd, fddd
 
 
-@njit
+@njit(inline="always")
 def _sines_base(q: np.ndarray, o: int) -> int:
     return o + 3 + 2 * int(q[o + _NON])
 
 
-@njit
+@njit(inline="always")
 def disturbance_at(t: float, q: np.ndarray, o: int = 0) -> float:
     """f_dphi(t) in rad (task vector at offset o of q)."""
     b = _sines_base(q, o)
@@ -125,7 +125,7 @@ def disturbance_at(t: float, q: np.ndarray, o: int = 0) -> float:
     return f
 
 
-@njit
+@njit(inline="always")
 def disturbance_step(t0: float, q: np.ndarray, o: int = 0) -> tuple[float, float, float]:
     """Over the tick [t0, t0 + dt]: I1 = int f_d dt, I2 = int int f_d (from t0), and f_d at the
     tick's end, in closed form.
@@ -181,7 +181,7 @@ def disturbance_step(t0: float, q: np.ndarray, o: int = 0) -> tuple[float, float
     return i1, i2, f1
 
 
-@njit
+@njit(inline="always")
 def _target_vec(t: np.ndarray, q: np.ndarray) -> np.ndarray:
     out = np.empty((4, t.size))
     for j in range(t.size):
@@ -193,7 +193,7 @@ def _target_vec(t: np.ndarray, q: np.ndarray) -> np.ndarray:
     return out
 
 
-@njit
+@njit(inline="always")
 def _disturbance_vec(t: np.ndarray, q: np.ndarray) -> np.ndarray:
     out = np.empty(t.size)
     for j in range(t.size):

@@ -1,0 +1,28 @@
+"""Commands with targets (``lrsim bench core``, ``lrsim reproduce fig6``): each target is a
+module ``app/commands/<prefix>_<target>.py`` with ``add_arguments(parser)`` (optional), a
+one-line ``HELP`` and ``main(args) -> int``; a missing module is not listed."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+
+
+def register_targets(
+    sub: argparse._SubParsersAction, name: str, help_text: str, prefix: str, targets: tuple
+) -> None:
+    p = sub.add_parser(name, help=help_text)
+    tsub = p.add_subparsers(dest="target", metavar="TARGET")
+    for target in targets:
+        try:
+            mod = importlib.import_module(f"app.commands.{prefix}_{target}")
+        except ModuleNotFoundError as exc:
+            if exc.name != f"app.commands.{prefix}_{target}":
+                raise
+            continue
+        tp = tsub.add_parser(target, help=getattr(mod, "HELP", None))
+        add = getattr(mod, "add_arguments", None)
+        if add is not None:
+            add(tp)
+        tp.set_defaults(func=mod.main)
+    p.set_defaults(func=lambda args: (p.print_help(), 2)[1])

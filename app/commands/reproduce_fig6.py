@@ -1,0 +1,122 @@
+"""``lrsim reproduce fig6``: max|e_y| of the four pilot models against the roll disturbance
+level (the paper's Fig. 6), from the batch kernel, no remnant."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+HELP = "Fig. 6: max|e_y| of FB, RFF, LFF, RLFF vs disturbance level (CSV + PNG)"
+MODELS = ("FB", "RFF", "LFF", "RLFF")
+#: The paper's numbers at K_dphi = 4 deg (text of the Performance Simulations section).
+PAPER_AT_4 = {"FB": 3.0, "RLFF": 0.26}
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    from app.commands.common import add_config_arg
+
+    p.add_argument("--out", required=True, metavar="DIR", help="folder for fig6.csv, fig6.png")
+    p.add_argument("--max", type=float, default=10.0, metavar="DEG", help="largest level (10)")
+    p.add_argument("--step", type=float, default=0.5, metavar="DEG", help="level step (0.5)")
+    p.add_argument("--no-plot", action="store_true", help="write the CSV only")
+    add_config_arg(p)
+
+
+def sweep(cfg, levels, progress=None) -> dict[str, list[float]]:
+    """max|e_y| (m) over the measurement window for each model and disturbance level."""
+    from pilot_models.batch import metrics, simulate
+
+    table: dict[str, list[float]] = {m: [] for m in MODELS}
+    total = len(levels) * len(MODELS)
+    done = 0
+    for level in levels:
+        for m in MODELS:
+            frames = simulate(cfg, m, remnant=False, gain=level)
+            table[m].append(metrics(frames, cfg)["max_ey_m"])
+            done += 1
+            if progress is not None:
+                progress(done, total)
+    return table
+
+
+def _bar(done: int, total: int) -> None:
+    if not sys.stderr.isatty() and done not in (1, total):
+        return
+    width = 30
+    n = int(width * done / total)
+    sys.stderr.write(f"\r  [{'#' * n}{'.' * (width - n)}] {done}/{total} runs")
+    if done == total:
+        sys.stderr.write("\n")
+    sys.stderr.flush()
+
+
+def write_csv(path: Path, levels, table) -> None:
+    lines = ["disturbance_std_deg," + ",".join(MODELS)]
+    for i, level in enumerate(levels):
+        lines.append(f"{level:g}," + ",".join(f"{table[m][i]:.6f}" for m in MODELS))
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def plot(path: Path, levels, table) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=110)
+    styles = {"FB": "o-", "RFF": "s--", "LFF": "^-.", "RLFF": "D-"}
+    for m in MODELS:
+        ax.plot(levels, table[m], styles[m], ms=3.5, lw=1.4, label=m)
+    ax.plot(
+        [4.0] * len(PAPER_AT_4),
+        list(PAPER_AT_4.values()),
+        "kx",
+        ms=9,
+        mew=2,
+        label="paper, 4 deg",
+    )
+    ax.set_yscale("log")
+    ax.set_xlabel("disturbance standard deviation $K_{d\\phi}$ [deg]")
+    ax.set_ylabel("max $|e_y|$ [m]")
+    ax.set_title("Tracking performance vs roll disturbance (cf. paper Fig. 6)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def main(args: argparse.Namespace) -> int:
+    from app.commands.common import config_from_args
+    from app.errors import UsageError
+
+    if not (0.0 < args.step <= args.max <= 90.0):
+        raise UsageError(f"--step {args.step} / --max {args.max}: need 0 < step <= max <= 90")
+    out = Path(args.out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"{out}: cannot create output folder: {exc.strerror}") from None
+    cfg = config_from_args(args)
+    n = int(round(args.max / args.step))
+    levels = [round(i * args.step, 10) for i in range(n + 1)]
+    print(f"Fig. 6: {len(levels)} disturbance levels x {len(MODELS)} models, no remnant",
+          file=sys.stderr)
+    table = sweep(cfg, levels, _bar)
+    write_csv(out / "fig6.csv", levels, table)
+    print("max|e_y| [m] over the measurement window")
+    print(f"{'std [deg]':>9}  " + "  ".join(f"{m:>8}" for m in MODELS))
+    for i, level in enumerate(levels):
+        print(f"{level:9.2f}  " + "  ".join(f"{table[m][i]:8.4f}" for m in MODELS))
+    if not args.no_plot:
+        plot(out / "fig6.png", levels, table)
+    if 4.0 in levels:
+        i = levels.index(4.0)
+        print(
+            f"at 4 deg: FB {table['FB'][i]:.2f} m (paper 3.0), RLFF {table['RLFF'][i]:.3f} m "
+            f"(paper 0.26-0.28)"
+        )
+    written = "fig6.csv" + ("" if args.no_plot else ", fig6.png")
+    print(f"wrote {written} in {out}")
+    return 0
