@@ -1,0 +1,88 @@
+"""``lrsim headless`` and ``lrsim reproduce fig6`` as a user runs them."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+
+import pytest
+
+from pilot_models.batch import metrics, simulate
+
+
+def lrsim(*args, **kw):
+    return subprocess.run(
+        [sys.executable, "-m", "app", *args], capture_output=True, text=True, timeout=300, **kw
+    )
+
+
+def test_headless_json_paper_numbers_and_repeatable():
+    out = {}
+    for pilot in ("FB", "RLFF"):
+        r = lrsim("headless", "--pilot", pilot, "--disturbance-std", "4", "--no-remnant", "--json")
+        assert r.returncode == 0, r.stderr
+        out[pilot] = json.loads(r.stdout.strip().splitlines()[-1])
+    fb, rl = out["FB"], out["RLFF"]
+    for key in ("pilot", "disturbance_std_deg", "remnant", "seed", "duration_s", "ticks",
+                "rms_ey_m", "max_ey_m"):
+        assert key in fb
+    assert fb["ticks"] == 6000 and fb["remnant"] is False and fb["duration_s"] == 60.0
+    assert fb["max_ey_m"] == pytest.approx(3.0, abs=0.05)
+    assert 0.26 <= rl["max_ey_m"] <= 0.28
+    again = lrsim("headless", "--pilot", "RLFF", "--no-remnant", "--json")
+    assert json.loads(again.stdout.strip().splitlines()[-1]) == rl
+
+
+def test_headless_remnant_seed_and_duration():
+    a = lrsim("headless", "--seed", "5", "--duration", "20", "--json")
+    b = lrsim("headless", "--seed", "6", "--duration", "20", "--json")
+    ja, jb = (json.loads(x.stdout.strip().splitlines()[-1]) for x in (a, b))
+    assert ja["ticks"] == 2000 and ja["remnant"] is True and ja["pilot"] == "RLFF"
+    assert ja["rms_ey_m"] != jb["rms_ey_m"]
+    human = lrsim("headless", "--pilot", "LFF")
+    assert human.returncode == 0 and "RMS(e_y)" in human.stdout and "LFF" in human.stdout
+
+
+@pytest.mark.parametrize(
+    "args, text",
+    [
+        (["--duration", "0"], "--duration 0.0: must be > 0 s"),
+        (["--disturbance-std", "-1"], "--disturbance-std -1.0: must be within 0..90 deg"),
+        (["--config", "/no/such.yaml"], "/no/such.yaml: no such config file"),
+    ],
+)
+def test_headless_bad_input_exit_2(args, text):
+    r = lrsim("headless", *args)
+    assert r.returncode == 2 and text in r.stderr and "Traceback" not in r.stderr
+
+
+def test_reproduce_fig6(tmp_path, cfg):
+    r = lrsim("reproduce", "fig6", "--out", str(tmp_path), "--max", "4", "--step", "2")
+    assert r.returncode == 0, r.stderr
+    rows = list(csv.reader((tmp_path / "fig6.csv").open()))
+    assert rows[0] == ["disturbance_std_deg", "FB", "RFF", "LFF", "RLFF"]
+    assert [row[0] for row in rows[1:]] == ["0", "2", "4"]
+    at4 = dict(zip(rows[0], map(float, rows[3])))
+    assert at4["RLFF"] < at4["LFF"] < at4["RFF"] < at4["FB"]
+    want = metrics(simulate(cfg, "LFF", remnant=False, gain=4.0), cfg)["max_ey_m"]
+    assert at4["LFF"] == pytest.approx(want, abs=1e-6)
+    assert (tmp_path / "fig6.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "FB" in r.stdout and "0.27" in r.stdout
+
+
+def test_help_is_fast_and_lists_commands():
+    r = lrsim("--help")
+    assert r.returncode == 0 and "headless" in r.stdout and "reproduce" in r.stdout
+    r = lrsim("headless", "--help")
+    assert "--disturbance-std" in r.stdout
+
+
+def test_headless_never_imports_pygame():
+    code = (
+        "import sys; from app.cli import main; main(['headless','--duration','1','--json']);"
+        "print('pygame' in sys.modules)"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.stdout.strip().splitlines()[-1] == "False"
