@@ -34,6 +34,7 @@ TARGET = (255, 255, 255)
 HELI = (230, 20, 20)
 OUTLINE = (20, 20, 20)
 COURSE_LINE = (214, 206, 170)
+HILLS = (118, 140, 120)
 
 
 @dataclass(frozen=True)
@@ -114,6 +115,7 @@ class OutsideScene:
     name = "outside"
     SKY_BANDS = 8
     GROUND_DEPTHS = (12.0, 16.0, 21.0, 28.0, 38.0, 52.0, 75.0, 110.0, 170.0, 280.0, 500.0, 1000.0)
+    HILL_DEPTH_M = 2500.0
     GRID_SPACING_M = 10.0
     GRID_HALF_SPAN_M = 160.0
 
@@ -122,6 +124,10 @@ class OutsideScene:
         self.course = course or Course()
         self._poles = self.course.pole_positions()
         self._depths = np.array(self.GROUND_DEPTHS)
+        rng = np.random.default_rng(35)  # fixed: the same hills in every run
+        self._hill_x = np.arange(-6000.0, 6000.0 + 1, 150.0)
+        base = 35 + 30 * np.sin(self._hill_x / 900.0) + 18 * np.sin(self._hill_x / 370.0 + 1.0)
+        self._hill_h = np.maximum(8.0, base + rng.uniform(-8, 8, self._hill_x.size))
 
     @classmethod
     def from_config(cls, cfg: Config, width: int | None = None, height: int | None = None):
@@ -190,17 +196,17 @@ class OutsideScene:
         alo = [(x - h0[0]) * d[0] + (y - h0[1]) * d[1] for x, y in corners]
         L = max(abs(v) for v in alo) + 2.0
         top, bottom = max(ups) + 2.0, min(ups) - 2.0
-        # Sky: deep blue everywhere, then hazy bands down to the horizon.
-        canvas.fill(SKY_TOP)
+        # Sky: hazy bands from the horizon up to deep blue (the last band reaches the top).
         k = self.SKY_BANDS
         span = 0.75 * H
-        for i in range(k - 1, -1, -1):
+        for i in range(k):
             a = span * (i / k) ** 1.5
-            b = span * ((i + 1) / k) ** 1.5 + 1.0
+            b = top if i == k - 1 else span * ((i + 1) / k) ** 1.5 + 1.0
             if a > top:
-                continue
+                break
             col = _mix(SKY_HORIZON, SKY_TOP, ((i + 0.5) / k) ** 0.9)
-            self._band(canvas, col, h0, d, n, a, min(b, top), L)
+            self._band(canvas, col, h0, d, n, a - 0.5, max(b, a), L)
+        self._hills(canvas, state)
         # Ground: strips of constant depth (parallel to the horizon), far and hazy to near.
         depths = self.GROUND_DEPTHS
         gx, gy, _ = cam.project(0.0, 0.0, self._depths, phi)
@@ -236,6 +242,19 @@ class OutsideScene:
         canvas.circle(OUTLINE, ch_, rh + 1.5)
         canvas.circle(HELI, ch_, rh)
         overlay.draw_countdown(canvas, state.countdown)
+
+    def _hills(self, canvas: Canvas, state: SceneState) -> None:
+        """Low hills far away (world-fixed, so they barely move): the horizon reads as
+        land, not as the edge of a board."""
+        xs = self._hill_x
+        near = np.abs(xs - state.y) < 2.2 * self.HILL_DEPTH_M
+        hx, hy = xs[near], self._hill_h[near]
+        if hx.size < 2:
+            return
+        px, py, _ = self.cam.project(hx - state.y, hy, self.HILL_DEPTH_M, state.phi)
+        bx, by, _ = self.cam.project(hx[[-1, 0]] - state.y, -60.0, self.HILL_DEPTH_M, state.phi)
+        pts = list(zip(px.tolist(), py.tolist())) + list(zip(bx.tolist(), by.tolist()))
+        canvas.polygon(HILLS, pts)
 
     def _grid(self, canvas: Canvas, state: SceneState) -> None:
         """Ground lines along the depth at every 10 m of the course: they converge on the

@@ -12,11 +12,19 @@ from scenes.canvas import Canvas
 from scenes.outside import Course
 from scenes.state import SceneState
 
-SKY = (120, 160, 210)
-GROUND = (96, 128, 72)
+SKY = (170, 200, 228)
+SKY_TOP = (60, 104, 170)
+GROUND = (86, 118, 64)
+GROUND_LINE = (60, 84, 44)
 POLE = (205, 28, 28)
+POLE_TOP = (120, 14, 14)
+TRACK = (235, 235, 235)
 WHITE = (255, 255, 255)
 DARK = (30, 30, 30)
+
+
+def _mix(a, b, w: float):
+    return tuple(int(round(a[i] + (b[i] - a[i]) * w)) for i in range(3))
 
 
 class SchematicScene:
@@ -32,7 +40,8 @@ class SchematicScene:
         self.x_hi = 1.18 * c.distance_m
         self.scale = width / (self.x_hi - self.x_lo)  # px per m
         self.ground_y = height * 0.72
-        self.heli_height_m = 35 * 0.3048
+        self.fly_y = height * 0.45  # where the symbol and the target dot sit
+        self.sym = height / 60.0  # px per symbol unit: the symbol is drawn large, not to scale
 
     @classmethod
     def from_config(cls, cfg: Config, width: int | None = None, height: int | None = None):
@@ -48,8 +57,8 @@ class SchematicScene:
     def aircraft_points(self, state: SceneState) -> dict[str, list[tuple[float, float]]]:
         """The symbol's parts (screen points), rolled by phi about its centre: right roll
         (phi > 0) dips the right rotor tip, i.e. turns the symbol clockwise on the screen."""
-        cx, cy = self.to_screen(state.y, self.heli_height_m)
-        s = self.scale
+        cx, cy = self.to_screen(state.y, 0.0)[0], self.fly_y
+        s = self.sym
         r = 7.0 * s  # rotor half span, m -> px
         parts = {
             "rotor": [(-r, -1.6 * s), (r, -1.6 * s)],
@@ -70,22 +79,34 @@ class SchematicScene:
 
     def draw(self, canvas: Canvas, state: SceneState) -> None:
         w, h = self.width, self.height
-        canvas.fill(SKY)
-        canvas.rect(GROUND, (0, self.ground_y, w, h - self.ground_y))
+        gy = self.ground_y
+        bands = 6
+        for i in range(bands):  # sky: light at the horizon, deeper above
+            y0 = gy * i / bands
+            canvas.rect(_mix(SKY_TOP, SKY, (i + 0.5) / bands), (0, y0, w, gy / bands + 1))
+        canvas.rect(GROUND, (0, gy, w, h - gy))
+        canvas.rect(GROUND_LINE, (0, gy, w, max(2, h * 0.006)))
         c = self.course
         for x in c.pole_positions():
-            ht = c.end_pole_height_m if c.is_end_pole(x) else c.pole_height_m
-            x0, y0 = self.to_screen(x, 0.0)
-            _, y1 = self.to_screen(x, ht)
-            pw = max(3.0, c.pole_width_m * self.scale * 2)
-            canvas.rect(POLE, (x0 - pw / 2, y1, pw, y0 - y1))
-        tx, ty = self.to_screen(state.f_t, self.heli_height_m)
-        canvas.circle(DARK, (tx, ty), 0.9 * self.scale + 2)
-        canvas.circle(WHITE, (tx, ty), 0.9 * self.scale)
+            end = c.is_end_pole(x)
+            x0, _ = self.to_screen(x, 0.0)
+            ph = h * (0.16 if end else 0.11)
+            pw = max(4.0, h * 0.012)
+            canvas.rect(POLE, (x0 - pw / 2, gy - ph, pw, ph))
+            canvas.rect(POLE_TOP, (x0 - pw / 2, gy - ph, pw, ph * 0.15))
+            if end:
+                label = "start" if abs(x) < 1e-6 else "400 ft"
+                canvas.text(label, (x0, gy + h * 0.04), max(12, int(h * 0.035)), WHITE)
+        tx = self.to_screen(state.f_t, 0.0)[0]
+        ty = self.fly_y
+        r = max(4.0, h * 0.018)
+        canvas.line(TRACK, (tx, ty + 2.6 * self.sym), (tx, gy), 1)
         parts = self.aircraft_points(state)
-        canvas.line(WHITE, *parts["rotor"], width=max(2, int(0.35 * self.scale)))
+        canvas.line(WHITE, *parts["rotor"], width=max(2, int(0.5 * self.sym)))
         canvas.polygon(WHITE, parts["body"])
-        canvas.line(WHITE, *parts["skid"], width=max(2, int(0.25 * self.scale)))
+        canvas.line(WHITE, *parts["skid"], width=max(2, int(0.4 * self.sym)))
+        canvas.circle(DARK, (tx, ty), r + 2)  # the target on top: visible when aligned
+        canvas.circle(WHITE, (tx, ty), r)
         canvas.text(
             f"e_y {state.e_y:+6.2f} m",
             (w * 0.02, h * 0.95),

@@ -25,11 +25,12 @@ def test_symbol_target_and_poles(cfg):
     parts = sc.aircraft_points(st)
     (ax, ay), (bx, by) = parts["rotor"]
     cx = (30.0 + 0.18 * D) * scale
-    # the rotor sits 1.6 m above the symbol's centre, which is at y: rolled about that centre
-    assert (ax + bx) / 2 == pytest.approx(cx + 1.6 * scale * math.sin(math.radians(15)))
+    # the rotor sits 1.6 units above the symbol's centre, which is at y: rolled about that centre
+    assert (ax + bx) / 2 == pytest.approx(cx + 1.6 * sc.sym * math.sin(math.radians(15)))
     assert by > ay  # right roll: right rotor tip lower on the screen
     assert math.atan2(by - ay, bx - ax) == pytest.approx(math.radians(15))
     poles = [c for c in rec.of("rect") if c[1] == POLE]
+    assert len(poles) == len(sc.course.pole_positions())
     lefts = sorted(r[2][0] + r[2][2] / 2 for r in poles)
     assert lefts[1] - lefts[0] == pytest.approx(15.24 * scale)
     assert any(c[1] == "2" for c in rec.of("text"))
