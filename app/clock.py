@@ -3,6 +3,7 @@ verification); the lab's wall clock lives beside it with the same two methods.""
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 
@@ -43,6 +44,28 @@ def lower_timer_slack() -> bool:
         return libc.prctl(pr_set_timerslack, ctypes.c_ulong(1), 0, 0, 0) == 0
     except Exception:  # noqa: BLE001 - a missing libc symbol only costs precision
         return False
+
+
+def raise_priority(priority: int) -> tuple | None:
+    """Run this thread under SCHED_FIFO at ``priority`` (Linux; needs CAP_SYS_NICE or an
+    rtprio limit). On a busy machine a normal process can wake several ms late; a real-time
+    one preempts the others at its deadline. Returns what to restore, or None if refused."""
+    if priority <= 0 or not hasattr(os, "sched_setscheduler"):
+        return None
+    try:
+        old = (os.sched_getscheduler(0), os.sched_getparam(0))
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        return old
+    except (OSError, AttributeError):
+        return None
+
+
+def restore_priority(old: tuple | None) -> None:
+    if old is not None:
+        try:
+            os.sched_setscheduler(0, old[0], old[1])
+        except OSError:
+            pass
 
 
 def tick_stats(
@@ -114,8 +137,12 @@ class WallClock(TickRecorder):
         spin_s: float = 0.001,
         capacity: int = 6000,
         late_threshold_s: float = 0.002,
+        realtime_priority: int = 0,
     ) -> None:
         super().__init__(capacity)
+        self.realtime_priority = realtime_priority
+        self._old_sched: tuple | None = None
+        self.priority = "normal"
         self.dt = 1.0 / rate_hz
         self.spin_s = spin_s
         self.late_threshold_s = late_threshold_s
@@ -124,6 +151,13 @@ class WallClock(TickRecorder):
 
     def start(self) -> None:
         self.timer_slack_lowered = lower_timer_slack()
+        if self.realtime_priority > 0:
+            self._old_sched = raise_priority(self.realtime_priority)
+            self.priority = (
+                f"SCHED_FIFO {self.realtime_priority}"
+                if self._old_sched is not None
+                else "normal (real-time priority refused)"
+            )
         self._n = 0
         self._cpu1 = self._elapsed = None
         self._cpu0 = time.process_time()
@@ -147,6 +181,8 @@ class WallClock(TickRecorder):
         if self._cpu1 is None:
             self._cpu1 = time.process_time()
             self._elapsed = time.perf_counter() - self._t0
+            restore_priority(self._old_sched)
+            self._old_sched = None
 
     def stats(self) -> dict:
         self.stop()
@@ -161,6 +197,7 @@ class WallClock(TickRecorder):
             "clock": "wall",
             "spin_ms": 1e3 * self.spin_s,
             "timer_slack_lowered": self.timer_slack_lowered,
+            "priority": self.priority,
             **st,
         }
 

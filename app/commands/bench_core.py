@@ -93,7 +93,9 @@ def main(args: argparse.Namespace) -> int:
     )
     res["batch_ms"] = t_warm * 1e3
     res["batch_cold_ms"] = t_cold * 1e3
-    max_batch = float(np.max(np.abs(frames[cfg.timing.ticks(cfg.timing.measurement_start_s):, 13])))
+    max_batch = float(
+        np.max(np.abs(frames[cfg.timing.ticks(cfg.timing.measurement_start_s) :, 13]))
+    )
 
     import control as ct
 
@@ -122,25 +124,36 @@ def main(args: argparse.Namespace) -> int:
         res["headless_wall_s"] = statistics.median(walls)
 
     print(f"lrsim bench core: one 60 s FB run ({n} ticks), medians of {r} repeats")
+
     def row(label: str, ms: float) -> None:
-        print(f"  {label:<44} {ms:8.3f} ms {ms * 1e3 / n:7.3f} us/tick "
-              f"{run_s * 1e3 / ms:9.0f}x real time")
+        print(
+            f"  {label:<44} {ms:8.3f} ms {ms * 1e3 / n:7.3f} us/tick "
+            f"{run_s * 1e3 / ms:9.0f}x real time"
+        )
 
     row("loop (SimClock, model pilot, score keeper)", res["loop_ms"])
     row("batch kernel, sweep (disturbance cached)", res["batch_ms"])
     row("batch kernel, cold (disturbance computed)", res["batch_cold_ms"])
-    print(f"  python-control forced_response (Pade {args.pade}) {res['python_control_ms']:8.2f} ms"
-          f"  (+ {res['python_control_build_ms']:.1f} ms to build the {sysc.nstates}-state system)")
+    print(
+        f"  python-control forced_response (Pade {args.pade}) {res['python_control_ms']:8.2f} ms"
+        f"  (+ {res['python_control_build_ms']:.1f} ms to build the {sysc.nstates}-state system)"
+    )
     ratio_ct = res["python_control_ms"] / res["batch_ms"]
     ratio_ct_cold = res["python_control_ms"] / res["batch_cold_ms"]
-    print(f"  ratios: batch vs python-control {ratio_ct:.0f}x (cold {ratio_ct_cold:.0f}x);"
-          f" loop vs python-control "
-          f"{res['python_control_ms'] / res['loop_ms']:.1f}x")
-    print(f"  max|e_y| window: loop {max_loop:.4f} m, batch {max_batch:.4f} m, python-control "
-          f"{max_ct:.4f} m (Pade delays, no stick clamp)")
+    print(
+        f"  ratios: batch vs python-control {ratio_ct:.0f}x (cold {ratio_ct_cold:.0f}x);"
+        f" loop vs python-control "
+        f"{res['python_control_ms'] / res['loop_ms']:.1f}x"
+    )
+    print(
+        f"  max|e_y| window: loop {max_loop:.4f} m, batch {max_batch:.4f} m, python-control "
+        f"{max_ct:.4f} m (Pade delays, no stick clamp)"
+    )
     if "headless_wall_s" in res:
-        print(f"  `lrsim headless` 60 s run, start-up included (cache warm): "
-              f"{res['headless_wall_s']:.2f} s wall")
+        print(
+            f"  `lrsim headless` 60 s run, start-up included (cache warm): "
+            f"{res['headless_wall_s']:.2f} s wall"
+        )
     res.update(
         ratio_batch_vs_python_control=ratio_ct,
         ratio_batch_cold_vs_python_control=ratio_ct_cold,

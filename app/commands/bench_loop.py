@@ -15,6 +15,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--repeats", type=int, default=3, help="runs per pacing, interleaved (default 3)"
     )
+    p.add_argument(
+        "--rt-priority",
+        type=int,
+        default=0,
+        metavar="N",
+        help="SCHED_FIFO priority N for every pacing (Linux, needs privilege)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
 
 
@@ -57,7 +64,7 @@ class PygameClock:
         return {"clock": "pygame.tick_busy_loop" if self.busy else "pygame.tick", **st}
 
 
-def measure(kind: str, seconds: float, cfg) -> dict:
+def measure(kind: str, seconds: float, cfg, rt_priority: int = 0) -> dict:
     from app.clock import WallClock
     from app.commands.run import warm_up
     from app.loop import run
@@ -66,13 +73,23 @@ def measure(kind: str, seconds: float, cfg) -> dict:
 
     n = cfg.timing.ticks(seconds)
     rate = cfg.timing.rate_hz
-    clock = (
-        WallClock(rate, capacity=n) if kind == "wallclock" else PygameClock(rate, kind == "busy", n)
-    )
+    if kind == "wallclock":
+        clock = WallClock(rate, capacity=n, realtime_priority=rt_priority)
+        old = None
+    else:
+        from app.clock import raise_priority
+
+        clock = PygameClock(rate, kind == "busy", n)
+        old = raise_priority(rt_priority)
     src = ModelPilot(cfg)
     plant = Plant.from_config(cfg)
     warm_up(plant, src)
-    out = run(cfg, clock, src, [], duration_s=seconds, plant=plant)
+    try:
+        out = run(cfg, clock, src, [], duration_s=seconds, plant=plant)
+    finally:
+        from app.clock import restore_priority
+
+        restore_priority(old)
     t = clock.tick_times()
     return {
         "mean_rate_hz": (t.size - 1) / (t[-1] - t[0]),
@@ -103,7 +120,7 @@ def main(args: argparse.Namespace) -> int:
     runs: dict[str, list[dict]] = {k: [] for k in LABELS}
     for _ in range(args.repeats):
         for kind in LABELS:
-            runs[kind].append(measure(kind, args.seconds, cfg))
+            runs[kind].append(measure(kind, args.seconds, cfg, args.rt_priority))
     med = {
         kind: {key: float(np.median([r[key] for r in rs])) for key in rs[0]}
         for kind, rs in runs.items()

@@ -36,6 +36,13 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="pace the run on the wall clock at the tick rate (as the lab does), not as fast as "
         "possible; prints the tick timing",
     )
+    p.add_argument(
+        "--rt-priority",
+        type=int,
+        default=0,
+        metavar="N",
+        help="with --realtime: SCHED_FIFO priority N for the loop (Linux, needs privilege)",
+    )
     add_config_arg(p)
     p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
     p.set_defaults(func=main)
@@ -63,8 +70,16 @@ def main(args: argparse.Namespace) -> int:
     source = ModelPilot(cfg)
     sinks: list = []
     rate = cfg.timing.rate_hz
-    clock = WallClock(rate, capacity=cfg.timing.ticks()) if args.realtime else SimClock(rate)
-    outcome = run(cfg, clock, source, sinks, seed=args.seed)
+    if args.realtime:
+        from app.commands.run import warm_up
+        from plant.helicopter import Plant
+
+        plant = Plant.from_config(cfg)
+        warm_up(plant, source)  # numba's cache loads before the clock starts
+        clock = WallClock(rate, capacity=cfg.timing.ticks(), realtime_priority=args.rt_priority)
+    else:
+        plant, clock = None, SimClock(rate)
+    outcome = run(cfg, clock, source, sinks, seed=args.seed, plant=plant)
     summary = {
         "pilot": source.model,
         "disturbance_std_deg": cfg.disturbance.gain,

@@ -101,8 +101,10 @@ def main(args: argparse.Namespace) -> int:
     cfg = config_from_args(args)
     n = int(round(args.max / args.step))
     levels = [round(i * args.step, 10) for i in range(n + 1)]
-    print(f"Fig. 6: {len(levels)} disturbance levels x {len(MODELS)} models, no remnant",
-          file=sys.stderr)
+    print(
+        f"Fig. 6: {len(levels)} disturbance levels x {len(MODELS)} models, no remnant",
+        file=sys.stderr,
+    )
     table = sweep(cfg, levels, _bar)
     write_csv(out / "fig6.csv", levels, table)
     print("max|e_y| [m] over the measurement window")

@@ -55,9 +55,21 @@ def register(sub: argparse._SubParsersAction) -> None:
         default="17",
         help="run times of the screenshots (default 17, mid-reposition)",
     )
+    add_rt_priority_arg(p)
     add_config_arg(p)
     p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
     p.set_defaults(func=main)
+
+
+def add_rt_priority_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--rt-priority",
+        type=int,
+        default=0,
+        metavar="N",
+        help="run the loop under SCHED_FIFO priority N (1-99; Linux, needs CAP_SYS_NICE or "
+        "an rtprio limit): ticks stay on time on a busy machine. Default 0: normal priority",
+    )
 
 
 def warm_up(plant, source, scene=None, canvas=None) -> None:
@@ -128,10 +140,12 @@ def fly_run(
     screenshots: str | None = None,
     screenshot_times: tuple[float, ...] = (),
     show_score: bool = True,
+    clock=None,
 ):
     """Fly one run in ``window`` on the wall clock: the display sink first, then ``sinks``
     (recorder, motion publisher, ...). Returns the loop's ``Outcome``; the display sink's
-    screenshots are in ``outcome.timing['screenshots']``."""
+    screenshots are in ``outcome.timing['screenshots']``. Pass your own ``WallClock`` to
+    keep its ``tick_times()`` (the same numbers as the frames' ``wall`` channel)."""
     from app.clock import WallClock
     from app.display import DisplaySink
     from app.loop import run
@@ -149,7 +163,7 @@ def fly_run(
     )
     plant = Plant.from_config(cfg)
     warm_up(plant, source, scene, window.canvas)
-    clock = WallClock(cfg.timing.rate_hz, capacity=cfg.timing.ticks(duration_s))
+    clock = clock or WallClock(cfg.timing.rate_hz, capacity=cfg.timing.ticks(duration_s))
     outcome = run(
         cfg,
         clock,
@@ -161,7 +175,6 @@ def fly_run(
         plant=plant,
     )
     outcome.timing["screenshots"] = list(display.saved)
-    outcome.timing["tick_times_s"] = clock.tick_times()  # the wall channel, kept for a file
     return outcome
 
 
@@ -178,6 +191,8 @@ def main(args: argparse.Namespace) -> int:
     from app.clock import timing_line
     from app.errors import UsageError
 
+    if not (0 <= args.rt_priority <= 99):
+        raise UsageError(f"--rt-priority {args.rt_priority}: must be within 0..99")
     if args.duration is not None and not (0.0 < args.duration <= 24 * 3600):
         raise UsageError(f"--duration {args.duration}: must be > 0 s and at most a day")
     if args.pilot and args.input != "model":
@@ -205,6 +220,11 @@ def main(args: argparse.Namespace) -> int:
         if args.wait_start and not window.wait_start():
             print("lrsim run: stopped by operator before the start")
             return 1
+        from app.clock import WallClock
+
+        clock = WallClock(
+            cfg.timing.rate_hz, capacity=cfg.timing.ticks(), realtime_priority=args.rt_priority
+        )
         outcome = fly_run(
             cfg,
             source,
@@ -212,10 +232,11 @@ def main(args: argparse.Namespace) -> int:
             seed=args.seed,
             screenshots=args.screenshots,
             screenshot_times=shots,
+            clock=clock,
         )
     finally:
         window.close()
-    timing = {k: v for k, v in outcome.timing.items() if k != "tick_times_s"}
+    timing = outcome.timing
     summary = {
         "input": source.describe(),
         "ticks": outcome.ticks,
