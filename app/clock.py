@@ -124,27 +124,35 @@ class WallClock(TickRecorder):
 
     It sleeps until ``spin_s`` before the deadline and spins the rest, because a sleep alone
     wakes up to a millisecond late. Deadlines are absolute, so nothing drifts; a late tick
-    starts late (the loop counts it as a ``late_tick`` event) but the next deadline stays on
-    the grid, so ticks are never bunched up and simulated time is never skipped.
+    starts late (the loop counts it and sends a ``late_tick`` event) but the next deadline
+    stays on the grid. After a stall longer than a tick the overdue ticks run at once, each
+    one counted late, until the grid is reached: simulated time is never skipped or
+    stretched, and no lateness goes unrecorded. ``realtime_priority`` > 0 asks for
+    SCHED_FIFO for the run (restored afterwards), which keeps wake-ups on time on a busy
+    machine.
     """
 
     realtime = True
+    #: Spin this long before a deadline under SCHED_FIFO: its wake-ups are then within about
+    #: 0.1 ms here (measured), so spinning 1 ms would only burn CPU.
+    SPIN_FIFO_S = 0.0003
 
     def __init__(
         self,
         rate_hz: float = 100.0,
         *,
-        spin_s: float = 0.001,
+        spin_s: float | None = None,
         capacity: int = 6000,
         late_threshold_s: float = 0.002,
         realtime_priority: int = 0,
     ) -> None:
         super().__init__(capacity)
+        self.spin_arg = spin_s
+        self.spin_s = 0.001 if spin_s is None else spin_s
         self.realtime_priority = realtime_priority
         self._old_sched: tuple | None = None
         self.priority = "normal"
         self.dt = 1.0 / rate_hz
-        self.spin_s = spin_s
         self.late_threshold_s = late_threshold_s
         self.timer_slack_lowered = False
         self._t0 = 0.0
@@ -158,6 +166,8 @@ class WallClock(TickRecorder):
                 if self._old_sched is not None
                 else "normal (real-time priority refused)"
             )
+            if self._old_sched is not None and self.spin_arg is None:
+                self.spin_s = self.SPIN_FIFO_S
         self._n = 0
         self._cpu1 = self._elapsed = None
         self._cpu0 = time.process_time()

@@ -65,3 +65,17 @@ def test_never_early_and_a_stall_skips_no_sim_time(cfg):
     assert 4 in late  # tick 4 was due at 40 ms but tick 3 ran until >= 75 ms
     assert out.timing["late_ticks"] >= 1 and out.timing["clock"] == "wall"
     assert out.timing["ticks_timed"] == 30 and out.timing["lateness_max_ms"] >= 35.0
+
+
+def test_realtime_priority_is_restored_after_the_run(cfg):
+    import os
+
+    before = os.sched_getscheduler(0) if hasattr(os, "sched_getscheduler") else None
+    clock = WallClock(cfg.timing.rate_hz, realtime_priority=5)
+    out = run(cfg, clock, ModelPilot(cfg), [], duration_s=0.1)
+    assert out.complete
+    assert out.timing["priority"] in ("SCHED_FIFO 5", "normal (real-time priority refused)")
+    if out.timing["priority"] == "SCHED_FIFO 5":
+        assert out.timing["spin_ms"] == pytest.approx(1e3 * WallClock.SPIN_FIFO_S)
+    if before is not None:
+        assert os.sched_getscheduler(0) == before
