@@ -113,7 +113,7 @@ class OutsideScene:
     """Draws a ``SceneState`` as the out-of-the-window view."""
 
     name = "outside"
-    SKY_BANDS = 8
+    SKY_BANDS = 12
     GROUND_DEPTHS = (12.0, 16.0, 21.0, 28.0, 38.0, 52.0, 75.0, 110.0, 170.0, 280.0, 500.0, 1000.0)
     HILL_DEPTH_M = 2500.0
     GRID_SPACING_M = 10.0

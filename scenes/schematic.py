@@ -61,14 +61,25 @@ class SchematicScene:
         s = self.sym
         r = 7.0 * s  # rotor half span, m -> px
         parts = {
-            "rotor": [(-r, -1.6 * s), (r, -1.6 * s)],
+            "rotor": [(-r, -1.85 * s), (r, -1.85 * s), (r, -1.35 * s), (-r, -1.35 * s)],
             "body": [
                 (-1.4 * s, -1.2 * s),
                 (1.4 * s, -1.2 * s),
                 (1.1 * s, 1.3 * s),
                 (-1.1 * s, 1.3 * s),
             ],
-            "skid": [(-2.2 * s, 2.2 * s), (2.2 * s, 2.2 * s)],
+            "mast": [
+                (-0.25 * s, -1.4 * s),
+                (0.25 * s, -1.4 * s),
+                (0.25 * s, -1.1 * s),
+                (-0.25 * s, -1.1 * s),
+            ],
+            "skid": [
+                (-2.4 * s, 2.0 * s),
+                (2.4 * s, 2.0 * s),
+                (2.4 * s, 2.4 * s),
+                (-2.4 * s, 2.4 * s),
+            ],
         }
         c, sn = math.cos(state.phi), math.sin(state.phi)
         out = {}
@@ -102,9 +113,11 @@ class SchematicScene:
         r = max(4.0, h * 0.018)
         canvas.line(TRACK, (tx, ty + 2.6 * self.sym), (tx, gy), 1)
         parts = self.aircraft_points(state)
-        canvas.line(WHITE, *parts["rotor"], width=max(2, int(0.5 * self.sym)))
-        canvas.polygon(WHITE, parts["body"])
-        canvas.line(WHITE, *parts["skid"], width=max(2, int(0.4 * self.sym)))
+        for part in ("rotor", "mast", "body", "skid"):
+            pts = parts[part]
+            canvas.polygon(WHITE, pts)
+            for i in range(len(pts)):  # anti-aliased rims: the rolled symbol stays crisp
+                canvas.line(WHITE, pts[i], pts[(i + 1) % len(pts)], smooth=True)
         canvas.circle(DARK, (tx, ty), r + 2)  # the target on top: visible when aligned
         canvas.circle(WHITE, (tx, ty), r)
         canvas.text(

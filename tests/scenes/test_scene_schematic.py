@@ -23,10 +23,11 @@ def test_symbol_target_and_poles(cfg):
     assert len(dots) == 1
     assert dots[0][2][0] == pytest.approx((36.0 + 0.18 * D) * scale)
     parts = sc.aircraft_points(st)
-    (ax, ay), (bx, by) = parts["rotor"]
+    (ax, ay), (bx, by) = parts["rotor"][:2]  # the rotor's top edge, left to right
     cx = (30.0 + 0.18 * D) * scale
     # the rotor sits 1.6 units above the symbol's centre, which is at y: rolled about that centre
-    assert (ax + bx) / 2 == pytest.approx(cx + 1.6 * sc.sym * math.sin(math.radians(15)))
+    mid_x = sum(p[0] for p in parts["rotor"]) / 4
+    assert mid_x == pytest.approx(cx + 1.6 * sc.sym * math.sin(math.radians(15)))
     assert by > ay  # right roll: right rotor tip lower on the screen
     assert math.atan2(by - ay, bx - ax) == pytest.approx(math.radians(15))
     poles = [c for c in rec.of("rect") if c[1] == POLE]
