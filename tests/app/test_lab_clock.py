@@ -58,7 +58,7 @@ def test_never_early_and_a_stall_skips_no_sim_time(cfg):
     starts = clock.tick_times()
     k = np.arange(starts.size)
     assert out.complete and starts.size == 30
-    assert np.all(starts >= k * 0.01)  # a tick never starts before its deadline
+    assert np.all(starts >= k * 0.01 - 1e-9)  # never before its deadline (up to rounding)
     assert np.all(np.diff(starts) > 0)
     assert stall.t == pytest.approx(list(k * 0.01))  # simulated time stays on the grid
     late = [kk for kk, name in stall.events if name == "late_tick"]
