@@ -9,8 +9,6 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
-
 from app.commands.common import add_config_arg, config_from_args, print_json
 
 PILOTS = ("FB", "RFF", "LFF", "RLFF")
@@ -76,6 +74,8 @@ def warm_up(plant, source, scene=None, canvas=None) -> None:
     """Run every compiled kernel and the first scene draw once before the clock starts, so
     loading numba's cache and the fonts does not make the first ticks late. The source is
     reset by the loop afterwards, so reading it here leaves no trace."""
+    import numpy as np
+
     cur = plant.initial_frame()
     nxt = np.zeros_like(cur)
     plant.tick(0, cur, nxt, 0.0)

@@ -106,3 +106,38 @@ def test_headless_realtime_never_imports_pygame():
         timeout=120,
     )
     assert p.returncode == 0, p.stderr
+
+
+class SlowScene:
+    """The real outside scene plus 5 ms of extra work per frame: a display too slow for
+    100 Hz (sleep never returns early, so the median is surely above the 4 ms budget)."""
+
+    name = "slow"
+
+    def __init__(self, cfg) -> None:
+        from scenes import make_scene
+
+        self.inner = make_scene("outside", cfg, 320, 180)
+
+    def draw(self, canvas, state) -> None:
+        import time
+
+        self.inner.draw(canvas, state)
+        time.sleep(0.005)
+
+
+def test_display_drops_to_every_other_tick_when_drawing_does_not_fit(cfg):
+    from app.commands.run import fly_run, open_window
+    from pilot_models.model_pilot import ModelPilot
+
+    c = cfg.replace(**{"display.score_seconds": 0.0, "display.width": 320, "display.height": 180})
+    w = open_window(c)
+    try:
+        out = fly_run(c, ModelPilot(c), w, scene=SlowScene(c), duration_s=1.6)
+        fixed = fly_run(c.replace(**{"display.draw_every": 2}), ModelPilot(c), w, duration_s=0.5)
+    finally:
+        w.close()
+    t = out.timing
+    assert out.complete and t["draw_every"] == 2 and t["draw_every_switched_at_tick"] == 99
+    assert t["render_frames"] == 100 + 30  # ticks 0-99, then the even ticks 100-158
+    assert fixed.timing["draw_every"] == 2 and fixed.timing["render_frames"] == 25
