@@ -7,8 +7,6 @@ from __future__ import annotations
 import argparse
 import time
 
-import numpy as np
-
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seconds", type=float, default=5.0, help="length of each run (default 5)")
@@ -53,7 +51,7 @@ class PygameClock:
         self._rec._record(t)
         return t
 
-    def tick_times(self) -> np.ndarray:
+    def tick_times(self):
         return self._rec.tick_times()
 
     def stats(self) -> dict:
@@ -108,6 +106,8 @@ LABELS = {
 
 
 def main(args: argparse.Namespace) -> int:
+    import numpy as np
+
     from app.commands.common import print_json
     from app.config import load_config
     from app.errors import UsageError
