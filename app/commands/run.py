@@ -215,6 +215,7 @@ def main(args: argparse.Namespace) -> int:
         axis=args.axis,
         invert=args.invert,
     )
+    sinks: list = []  # a recorder, a motion publisher, ... go here (after the display)
     window = open_window(cfg)
     try:
         if args.wait_start and not window.wait_start():
@@ -233,6 +234,7 @@ def main(args: argparse.Namespace) -> int:
             screenshots=args.screenshots,
             screenshot_times=shots,
             clock=clock,
+            sinks=sinks,
         )
     finally:
         window.close()
