@@ -124,6 +124,14 @@ class OutsideScene:
         self.course = course or Course()
         self._poles = self.course.pole_positions()
         self._depths = np.array(self.GROUND_DEPTHS)
+        k = self.SKY_BANDS
+        self._sky_colors = [_mix(SKY_HORIZON, SKY_TOP, ((i + 0.5) / k) ** 0.9) for i in range(k)]
+        dz = self.GROUND_DEPTHS
+        self._ground_colors = []
+        for j, z in enumerate(dz):  # far and hazy to near and rich, every other strip darker
+            w = min(1.0, math.log(z / dz[0]) / math.log(dz[-1] / dz[0]))
+            col = _mix(GROUND_NEAR, GROUND_FAR, w**0.8)
+            self._ground_colors.append(_mix(col, (0, 0, 0), 0.06) if j % 2 else col)
         rng = np.random.default_rng(35)  # fixed: the same hills in every run
         self._hill_x = np.arange(-6000.0, 6000.0 + 1, 150.0)
         base = 35 + 30 * np.sin(self._hill_x / 900.0) + 18 * np.sin(self._hill_x / 370.0 + 1.0)
@@ -204,8 +212,7 @@ class OutsideScene:
             b = top if i == k - 1 else span * ((i + 1) / k) ** 1.5 + 1.0
             if a > top:
                 break
-            col = _mix(SKY_HORIZON, SKY_TOP, ((i + 0.5) / k) ** 0.9)
-            self._band(canvas, col, h0, d, n, a - 0.5, max(b, a), L)
+            self._band(canvas, self._sky_colors[i], h0, d, n, a - 0.5, max(b, a), L)
         self._hills(canvas, state)
         # Ground: strips of constant depth (parallel to the horizon), far and hazy to near.
         depths = self.GROUND_DEPTHS
@@ -214,13 +221,8 @@ class OutsideScene:
         prev = 0.5
         if bottom < 0.0:
             for j in range(len(depths) - 1, -1, -1):
-                z = depths[j]
-                w = min(1.0, math.log(z / depths[0]) / math.log(depths[-1] / depths[0]))
-                col = _mix(GROUND_NEAR, GROUND_FAR, w**0.8)
-                if j % 2:
-                    col = _mix(col, (0, 0, 0), 0.06)
                 lo = max(offs[j], bottom)
-                self._band(canvas, col, h0, d, n, lo, prev, L)
+                self._band(canvas, self._ground_colors[j], h0, d, n, lo, prev, L)
                 prev = offs[j] + 0.5
                 if lo <= bottom:
                     break
