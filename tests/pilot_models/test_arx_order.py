@@ -1,0 +1,61 @@
+"""Order selection: the paper's walk over a table, and BIC on data of a known order."""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.signal import lfilter
+
+from pilot_models.arx import Record
+from pilot_models.order import OrderTable, bic_rule, order_path, order_table, paper_rule
+
+
+def _table(mean: np.ndarray, stable: np.ndarray) -> OrderTable:
+    n = 3
+    return OrderTable(
+        na_values=np.arange(1, mean.shape[0] + 1), nb_values=np.arange(1, mean.shape[1] + 1),
+        nk=[(1, 1)] * n, vaf=np.repeat(mean[None], n, axis=0),
+        stable=np.repeat(stable[None], n, axis=0), bic=np.zeros((n,) + mean.shape),
+        n_samples=np.full(n, 100),
+    )
+
+
+def test_path_adds_one_parameter_at_a_time():
+    t = _table(np.zeros((5, 4)), np.ones((5, 4), bool))
+    got = [(int(t.na_values[i]), int(t.nb_values[j])) for i, j in order_path(t)]
+    assert got[:7] == [(1, 1), (2, 1), (2, 2), (3, 2), (3, 3), (4, 3), (4, 4)]
+    assert got[-1] == (5, 4)
+
+
+def test_paper_rule_stops_when_the_mean_vaf_drops():
+    mean = np.array([[10, 20, 30, 40], [15, 35, 45, 50], [20, 40, 60, 70], [25, 45, 75, 72]],
+                    float)
+    ok = np.ones_like(mean, bool)
+    sel = paper_rule(_table(mean, ok))
+    # path (1,1)10 (2,1)15 (2,2)35 (3,2)40 (3,3)60 (4,3)75 (4,4)72 -> stop at (4,3)
+    assert (sel.na, sel.nb) == (4, 3)
+    assert [s["taken"] for s in sel.path] == [True] * 6 + [False]
+    ok[2, 2] = False  # (3,3) unstable: not admissible, the walk goes on to (4,3)
+    assert (paper_rule(_table(mean, ok)).na, paper_rule(_table(mean, ok)).nb) == (4, 3)
+    strict = paper_rule(_table(mean, ok), strict=True)
+    assert (strict.na, strict.nb) == (3, 2)
+
+
+def test_bic_finds_the_true_order_and_vaf_table_is_consistent():
+    rng = np.random.default_rng(11)
+    recs = []
+    for _ in range(3):
+        n = 3000
+        f_t, e_y = rng.standard_normal(n), rng.standard_normal(n)
+        rhs = lfilter([0.4, 0.2], [1.0], np.r_[0, f_t[:-1]]) + lfilter([0.3, -0.1], [1.0],
+                                                                        np.r_[0, e_y[:-1]])
+        u = lfilter([1.0], [1.0, -1.1, 0.4], rhs + 0.05 * rng.standard_normal(n))
+        recs.append(Record(u, f_t, e_y, start=20))
+    tab = order_table(recs, range(1, 5), range(1, 5), nk=(1, 1))
+    assert (bic_rule(tab).na, bic_rule(tab).nb) == (2, 2)
+    from pilot_models.arx import fit_arx
+
+    i, j = tab.index(2, 2)
+    direct = fit_arx(recs[0].u, recs[0].f_t, recs[0].e_y, 2, 2, (1, 1), start=20)
+    assert tab.vaf[0, i, j] == np.float64(tab.vaf[0, i, j])
+    assert abs(tab.vaf[0, i, j] - direct.vaf) < 1e-8
+    assert tab.stable[:, i, j].all()
