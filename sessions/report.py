@@ -115,8 +115,9 @@ def check_fit_length(run: RunData, n_params: int, max_lag: int) -> None:
 # ----------------------------------------------------------------------------- session
 
 
-def session_kinds(folder: Path) -> dict[str, str]:
-    """Run kinds from ``session.yaml`` (file name -> training/measurement), if it says."""
+def session_kinds(folder: Path) -> dict[str | int, str]:
+    """Run kinds from ``session.yaml``: its ``runs`` list, each entry naming its file
+    (``file``/``path``/``name``) or its run number (``run``) and its ``kind``."""
     import yaml
 
     f = folder / "session.yaml"
@@ -127,14 +128,15 @@ def session_kinds(folder: Path) -> dict[str, str]:
     except (yaml.YAMLError, OSError, UnicodeDecodeError) as exc:
         raise UsageError(f"{f}: unreadable session file: {str(exc).splitlines()[0]}") from None
     runs = doc.get("runs") if isinstance(doc, dict) else None
-    out: dict[str, str] = {}
+    out: dict[str | int, str] = {}
     for entry in runs if isinstance(runs, list) else []:
-        if not isinstance(entry, dict):
+        if not isinstance(entry, dict) or not isinstance(entry.get("kind"), str):
             continue
         name = entry.get("file") or entry.get("path") or entry.get("name")
-        kind = entry.get("kind")
-        if isinstance(name, str) and isinstance(kind, str):
-            out[Path(name).name] = kind
+        if isinstance(name, str):
+            out[Path(name).name] = entry["kind"]
+        elif isinstance(entry.get("run"), int) and not isinstance(entry.get("run"), bool):
+            out[entry["run"]] = entry["kind"]
     return out
 
 
@@ -153,7 +155,7 @@ def load_folder(folder: str | Path) -> list[RunData]:
         r = load_run(f)
         r.number = r.number if r.number is not None else i + 1
         if kinds:
-            r.kind = kinds.get(f.name, "training")
+            r.kind = kinds.get(f.name, kinds.get(r.number, "training"))
         r.kind = r.kind if r.complete else f"{r.kind} (incomplete)"
         runs.append(r)
     return runs
