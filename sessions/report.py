@@ -311,8 +311,9 @@ def make_figures(res: dict) -> dict:
             ys = [vaf[r, na_v.index(s["na"]), nb_v.index(s["nb"])] for s in path]
             a.plot(px, np.clip(ys, -50, 100), color="C0", lw=0.6, alpha=0.5)
         a.plot(px, np.clip([s["mean_vaf"] for s in path], -50, 100), "ko-", lw=2,
-               label="mean over runs")
+               label="mean over runs", gid="mean")
         ch = o["chosen"]
+        a.axvline(ch["na"] + 2 * ch["nb"], color="C3", ls=":", label="chosen order")
         a.set_title(f"Fig. 15: VAF along the order path (chosen n_a={ch['na']}, "
                     f"n_b={ch['nb']}; below -50 % clipped)")
         a.set_xlabel("free parameters n_a + 2 n_b")

@@ -71,7 +71,7 @@ def test_figures_plot_the_json_numbers(result):
     th18 = {ln.get_gid(): ln for ln in figs["fig18"].axes[0].lines}
     assert np.allclose(th18["RLFF"].get_ydata(), res["frf"]["theory"]["RLFF"]["mag_db"])
     path = res["order"]["paper"]["path"]
-    mean15 = figs["fig15"].axes[0].lines[-1].get_ydata()
+    (mean15,) = [ln.get_ydata() for ln in figs["fig15"].axes[0].lines if ln.get_gid() == "mean"]
     assert np.allclose(mean15, np.clip([s["mean_vaf"] for s in path], -50, 100))
 
 
