@@ -30,6 +30,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--duration", type=float, default=None, metavar="S", help="run length (default 60)"
     )
+    p.add_argument(
+        "--record", metavar="PATH", default=None,
+        help="record the run to this .lrrun file (never overwrites an existing file)",
+    )
     add_config_arg(p)
     p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
     p.set_defaults(func=main)
@@ -56,6 +60,10 @@ def main(args: argparse.Namespace) -> int:
     )
     source = ModelPilot(cfg)
     sinks: list = []
+    if args.record:
+        from sessions.recorder import Recorder
+
+        sinks.append(Recorder(args.record))
     outcome = run(cfg, SimClock(cfg.timing.rate_hz), source, sinks, seed=args.seed)
     summary = {
         "pilot": source.model,
@@ -69,6 +77,7 @@ def main(args: argparse.Namespace) -> int:
         "rms_ey_m": outcome.metrics["rms_ey_m"],
         "max_ey_m": outcome.metrics["max_ey_m"],
         "measurement_window_s": [cfg.timing.measurement_start_s, cfg.timing.duration_s],
+        "record": args.record,
     }
     if args.json:
         print_json(summary)

@@ -1,0 +1,230 @@
+"""The recorder sink: every tick of a run goes to a ``.lrrun`` file that survives crashes.
+
+The tick only appends the frame's bytes to a list; every ``block_s`` (0.5 s) of run the rows
+go as one block to a bounded pending queue. A writer thread wakes every ``poll_s`` (0.1 s),
+encodes and writes whatever is pending and then fsyncs once (group commit): a real-time run
+is on disk within 0.5 s + 0.1 s + one fsync of its ticks, and a fast headless run is neither
+woken per block nor made to pay an fsync per block. The footer is written on every ending the loop
+sees (normal, abort, Ctrl-C, exception); a kill -9 leaves a torn file that the reader keeps.
+"""
+
+from __future__ import annotations
+
+import collections
+import os
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+from app.errors import UsageError
+from app.loop import Outcome, RunAborted, RunInfo, SinkBase
+from plant import channels as ch
+from sessions.runfile import block_record, make_header, packb, utc_now
+
+
+class Recorder(SinkBase):
+    """Sink that records a run to ``path`` (refuses to overwrite an existing file).
+
+    ``meta`` goes into the header's ``run`` map (subject, session, run number, kind, ...).
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        meta: dict | None = None,
+        *,
+        block_s: float = 0.5,
+        queue_blocks: int = 256,
+        poll_s: float = 0.1,
+    ) -> None:
+        self.path = Path(path)
+        self.meta = dict(meta or {})
+        if self.path.exists():
+            raise UsageError(f"{self.path}: already exists; a recording is never overwritten")
+        if not 0.0 < block_s <= 1.0:
+            raise ValueError("block_s must be within (0, 1] s: a block is written every second")
+        self.block_s = block_s
+        self.poll_s = poll_s
+        self._limit = queue_blocks
+        self._pending: collections.deque = collections.deque()
+        self._wake = threading.Event()
+        self._drained = threading.Condition()
+        self._stopping = False
+        self._thread: threading.Thread | None = None
+        self._file = None
+        self._rows: list[bytes] = []
+        self._append = self._rows.append
+        self._block_ticks = 1
+        self._cols: list[tuple[str, int]] = []
+        self._tick0 = 0
+        self._index = 0
+        self._error: BaseException | None = None
+        # writer statistics
+        self.blocks_written = 0
+        self.bytes_written = 0
+        self.fsyncs = 0
+        self.fsync_max_s = 0.0
+        self.queue_max = 0
+        self.stalls = 0
+        self.closed = False
+
+    # ------------------------------------------------------------------ sink hooks
+    def start(self, run: RunInfo) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            f = open(self.path, "xb")  # exclusive: never overwrite, even in a race
+        except FileExistsError:
+            raise UsageError(
+                f"{self.path}: already exists; a recording is never overwritten"
+            ) from None
+        except OSError as exc:
+            raise UsageError(f"{self.path}: cannot create: {exc.strerror or exc}") from None
+        self._file = f
+        header = make_header(run)
+        header["run"].update(self.meta)
+        f.write(packb(header))
+        f.flush()
+        os.fsync(f.fileno())
+        _fsync_dir(self.path.parent)
+        self.bytes_written = f.tell()
+        self._cols = [(name, ch.INDEX[name]) for name in run.channels]
+        self._block_ticks = max(1, int(round(self.block_s * run.timeline.rate_hz)))
+        self._rows = []
+        self._append = self._rows.append
+        self._tick0 = 0
+        self._index = 0
+        self._thread = threading.Thread(target=self._writer, name="lrsim-recorder", daemon=True)
+        self._thread.start()
+
+    def on_event(self, k: int, name: str, data: dict) -> None:
+        rec = {"kind": "event", "tick": int(k), "name": name, **data}
+        rec["kind"], rec["tick"], rec["name"] = "event", int(k), name
+        self._put(rec)
+
+    def on_frame(self, k: int, frame: np.ndarray) -> None:
+        self._append(frame.tobytes())
+        if len(self._rows) >= self._block_ticks:
+            self._push_block()
+            if self._error is not None:
+                raise RunAborted(f"recording to {self.path} failed: {self._error}")
+
+    def stats(self) -> dict:
+        return {
+            "recorder_blocks": self.blocks_written,
+            "recorder_fsyncs": self.fsyncs,
+            "recorder_fsync_max_s": self.fsync_max_s,
+            "recorder_queue_max": self.queue_max,
+            "recorder_stalls": self.stalls,
+        }
+
+    def close(self, outcome: Outcome) -> None:
+        if self.closed or self._file is None:
+            return
+        self.closed = True
+        try:
+            if self._rows:
+                self._push_block()
+            footer = {
+                "kind": "footer",
+                "ticks": int(outcome.ticks),
+                "complete": bool(outcome.complete),
+                "reason": outcome.reason,
+                "metrics": dict(outcome.metrics),
+                "timing": dict(outcome.timing),
+                "ended": utc_now(),
+            }
+            self._put(footer)
+        finally:
+            self._stopping = True
+            self._wake.set()
+            if self._thread is not None:
+                self._thread.join()
+            self._file.close()
+        if self._error is not None:
+            raise UsageError(f"{self.path}: recording failed: {self._error}")
+
+    # ------------------------------------------------------------------ internals
+    def _push_block(self) -> None:
+        rows, k0 = self._rows, self._tick0
+        self._rows = []
+        self._append = self._rows.append
+        self._tick0 = k0 + len(rows)
+        self._put(("block", self._index, k0, rows))
+        self._index += 1
+
+    def _put(self, item: object) -> None:
+        """Hand an item to the writer without waking it (it polls every ``poll_s``), so a
+        fast headless run is not slowed by thread switches. Bounded: if the writer is
+        ``queue_blocks`` behind (a stalled disk), wait for it (counted in the stats)."""
+        q = self._pending
+        q.append(item)
+        n = len(q)
+        if n > self.queue_max:
+            self.queue_max = n
+        if n > self._limit and self._thread is not None and self._thread.is_alive():
+            self.stalls += 1
+            self._wake.set()
+            with self._drained:
+                self._drained.wait_for(lambda: len(q) <= self._limit // 2, timeout=5.0)
+
+    def _encode(self, item: object) -> bytes:
+        if isinstance(item, tuple):
+            _, index, k0, rows = item
+            arr = np.frombuffer(b"".join(rows), dtype=np.float64).reshape(len(rows), -1)
+            cols = {name: arr[:, i] for name, i in self._cols}
+            return packb(block_record(index, k0, cols))
+        return packb(item)  # an event or the footer
+
+    def _writer(self) -> None:
+        """Every ``poll_s`` (or when woken), write whatever is pending, then fsync once
+        (group commit)."""
+        f = self._file
+        assert f is not None
+        q = self._pending
+        stop = False
+        while not stop:
+            self._wake.wait(self.poll_s)
+            self._wake.clear()
+            stop = self._stopping
+            if not q:
+                continue
+            try:
+                while q:
+                    it = q.popleft()
+                    if self._error is not None:
+                        continue
+                    data = self._encode(it)
+                    f.write(data)
+                    self.bytes_written += len(data)
+                    if isinstance(it, tuple):
+                        self.blocks_written += 1
+                with self._drained:
+                    self._drained.notify_all()
+                if self._error is None:
+                    f.flush()
+                    t = time.perf_counter()
+                    os.fsync(f.fileno())
+                    dt = time.perf_counter() - t
+                    self.fsyncs += 1
+                    if dt > self.fsync_max_s:
+                        self.fsync_max_s = dt
+            except Exception as exc:  # noqa: BLE001 - a full disk: the run is told at next block
+                self._error = exc
+                with self._drained:
+                    self._drained.notify_all()
+
+
+def _fsync_dir(d: Path) -> None:
+    """Make the new file's directory entry durable too (POSIX; a no-op where unsupported)."""
+    try:
+        fd = os.open(d, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
