@@ -1,0 +1,133 @@
+"""Export a run file to CSV, MATLAB .mat or NumPy .npz, for tools that do not read msgpack.
+
+Every format carries the channels (one column / variable / array each, SI units) and the
+metadata (units, run, config, footer, the reader's notes) so an exported file stands alone.
+Torn files export what they hold; the caller warns.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from app.errors import UsageError
+from sessions.runfile import RunData
+
+FORMATS = ("csv", "mat", "npz")
+
+
+def metadata(data: RunData) -> dict:
+    """What an export says about its run, as plain JSON-able values."""
+    return {
+        "source_file": data.path,
+        "format": data.header.get("format"),
+        "version": data.header.get("version"),
+        "rate_hz": data.rate_hz,
+        "ticks": data.n_ticks,
+        "complete": data.complete,
+        "units": data.units,
+        "created": data.header.get("created"),
+        "run": data.run,
+        "software": data.header.get("software"),
+        "config": data.header.get("config"),
+        "footer": data.footer,
+        "events": [dict(e) for e in data.events],
+        "notes": list(data.notes),
+    }
+
+
+def _json(obj) -> str:
+    return json.dumps(obj, default=str, allow_nan=True, separators=(",", ":"))
+
+
+def to_csv(data: RunData, f: io.TextIOBase) -> None:
+    meta = metadata(data)
+    names = list(data.channels)
+    f.write(f"# lrsim run export of {data.path}\n")
+    f.write(f"# complete: {str(data.complete).lower()}; ticks: {data.n_ticks}; "
+            f"rate_hz: {data.rate_hz:g}\n")
+    for note in data.notes:
+        f.write(f"# note: {note}\n")
+    f.write(f"# run: {_json(meta['run'])}\n")
+    f.write(f"# footer: {_json(meta['footer'])}\n")
+    f.write(f"# config: {_json(meta['config'])}\n")
+    f.write("# units: " + ",".join(data.units.get(n, "") for n in names) + "\n")
+    f.write(",".join(names) + "\n")
+    if data.n_ticks:
+        arr = np.column_stack([data.channels[n] for n in names])
+        np.savetxt(f, arr, fmt="%.17g", delimiter=",")  # 17 digits: float64 round-trips
+
+
+def _mat_safe(obj):
+    """scipy.io.savemat takes no None and no lists of mixed things: text them."""
+    if obj is None:
+        return ""
+    if isinstance(obj, dict):
+        return {str(k): _mat_safe(v) for k, v in obj.items()}
+    if isinstance(obj, bool):
+        return obj
+    if isinstance(obj, (int, float, str)):
+        return obj
+    return _json(obj)
+
+
+def to_mat(data: RunData, f) -> None:
+    import scipy.io
+
+    meta = metadata(data)
+    mdict: dict = {name: np.asarray(arr).reshape(-1, 1) for name, arr in data.channels.items()}
+    m = {
+        "source_file": meta["source_file"],
+        "rate_hz": meta["rate_hz"],
+        "ticks": meta["ticks"],
+        "complete": meta["complete"],
+        "units": meta["units"],
+        "created": meta["created"] or "",
+        "run": _mat_safe(meta["run"]),
+        "notes": "\n".join(meta["notes"]),
+        "header_json": _json({k: v for k, v in data.header.items()}),
+        "footer_json": _json(meta["footer"]),
+        "events_json": _json(meta["events"]),
+    }
+    if "meta" in mdict:  # pragma: no cover - no channel is called meta
+        raise UsageError("a channel named 'meta' clashes with the metadata struct")
+    mdict["meta"] = m
+    scipy.io.savemat(f, mdict, do_compression=True, oned_as="column")
+
+
+def to_npz(data: RunData, f) -> None:
+    arrays = {name: np.asarray(arr) for name, arr in data.channels.items()}
+    arrays["metadata"] = np.array(_json(metadata(data)))
+    np.savez_compressed(f, **arrays)
+
+
+def export(data: RunData, fmt: str, out: str | Path, *, force: bool = False) -> Path:
+    """Write ``data`` as ``fmt`` to ``out``: to a temporary file next to it, then renamed,
+    so a failed export never leaves half a file (and never overwrites without ``force``)."""
+    if fmt not in FORMATS:
+        raise UsageError(f"--to {fmt}: must be one of {', '.join(FORMATS)}")
+    out = Path(out)
+    if out.exists() and not force:
+        raise UsageError(f"{out}: already exists (use --force to overwrite)")
+    if out.is_dir():
+        raise UsageError(f"{out}: is a directory")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
+    try:
+        if fmt == "csv":
+            with open(tmp, "w", encoding="utf-8", newline="\n") as f:
+                to_csv(data, f)
+        else:
+            with open(tmp, "wb") as f:
+                (to_mat if fmt == "mat" else to_npz)(data, f)
+        if not force and out.exists():
+            raise UsageError(f"{out}: already exists (use --force to overwrite)")
+        os.replace(tmp, out)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return out
