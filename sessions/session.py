@@ -1,0 +1,490 @@
+"""Subjects, sessions and the protocol: which run comes next, and where its file goes.
+
+    DATA/sub-<ID>/ses-<NN>/sub-<ID>_ses-<NN>_run-<NNN>.lrrun   + session.yaml beside them
+
+The subject ID is pseudonymous (a short code, never a name). ``session.yaml`` is rewritten
+atomically after every run (temp file, fsync, rename), and the run files themselves are the
+truth: after a crash the runner finds the run file that has no outcome in the sidecar, counts
+it as aborted (a torn run is kept, never overwritten) and resumes at the next run number.
+
+The runner takes ``fly(plan, record_path) -> Outcome``: the lab's window, or in tests the
+headless loop with a model pilot. Operator actions (repeat, abort, confirm the plateau) are
+methods; the keys that call them belong to the display.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from app.config import Config, ConfigError, load_config, to_dict
+from app.errors import UsageError
+from sessions.runfile import EXTENSION, RunFileError, read_run, utc_now
+
+SUBJECT_RE = re.compile(r"[A-Za-z0-9]{1,16}")
+RUN_RE = re.compile(r"sub-([A-Za-z0-9]{1,16})_ses-(\d{2,})_run-(\d{3,})" + re.escape(EXTENSION))
+SIDECAR = "session.yaml"
+
+
+def check_subject(subject: str) -> str:
+    """A pseudonymous subject code: 1-16 letters or digits (e.g. S07, P3A). Names, spaces
+    and punctuation are refused so that no identity ends up in file names."""
+    if not isinstance(subject, str) or not SUBJECT_RE.fullmatch(subject):
+        raise UsageError(
+            f"subject {subject!r}: use a pseudonymous code of 1-16 letters or digits "
+            "(e.g. S07), never a name"
+        )
+    return subject
+
+
+# ----------------------------------------------------------------------------- protocol
+
+
+@dataclass(frozen=True)
+class Condition:
+    name: str = "joystick"
+    input: str = field(
+        default="joystick", metadata={"choices": ("joystick", "keyboard", "mouse", "model")}
+    )
+    pilot: str = field(default="RLFF", metadata={"choices": ("FB", "RFF", "LFF", "RLFF")})
+    disturbance_gain: float = field(default=4.0, metadata={"min": 0.0, "max": 90.0})
+    scene: str = field(default="outside", metadata={"choices": ("outside", "schematic")})
+
+
+@dataclass(frozen=True)
+class Training:
+    rule: str = field(default="plateau", metadata={"choices": ("plateau", "fixed")})
+    runs: int = field(default=5, metadata={"min": 0})  # fixed: this many; plateau: at least
+    window: int = field(default=5, metadata={"min": 2})  # plateau: the last N runs ...
+    tolerance: float = field(default=0.1, metadata={"min": 0.0, "max": 1.0, "lo_open": True})
+    max_runs: int = field(default=40, metadata={"min": 1})  # then the experimenter decides
+    condition: str = ""  # default: the first condition
+
+
+@dataclass(frozen=True)
+class Measurement:
+    runs: int = field(default=10, metadata={"min": 1})  # per condition, in listed order
+
+
+@dataclass(frozen=True)
+class Protocol:
+    """A session's procedure: train until the plateau (or a fixed count), then measure."""
+
+    name: str = "lateral-reposition"
+    conditions: tuple[Condition, ...] = (Condition(),)
+    training: Training = field(default_factory=Training)
+    measurement: Measurement = field(default_factory=Measurement)
+
+    def condition(self, name: str) -> Condition:
+        for c in self.conditions:
+            if c.name == name:
+                return c
+        raise KeyError(name)
+
+    @property
+    def training_condition(self) -> Condition:
+        return self.condition(self.training.condition) if self.training.condition else \
+            self.conditions[0]
+
+
+def _protocol_from_loc(loc: Any) -> Protocol:
+    # The config machinery (file:line errors, unknown keys, ranges, choices) applied to the
+    # protocol's own dataclasses; see the report for making these two helpers public.
+    from app.config import _build, _where
+
+    proto: Protocol = _build(Protocol, loc, "")
+    top = loc.value
+    where = _where(top["conditions"]) if "conditions" in top else _where(loc)
+    names = [c.name for c in proto.conditions]
+    if not names:
+        raise ConfigError(f"{where}: conditions: at least one condition is needed")
+    dup = {n for n in names if names.count(n) > 1}
+    if dup:
+        raise ConfigError(f"{where}: conditions: duplicate name {sorted(dup)[0]!r}")
+    tr = proto.training
+    if tr.condition and tr.condition not in names:
+        w = _where(top["training"].value.get("condition", top["training"]))
+        raise ConfigError(
+            f"{w}: training.condition: {tr.condition!r} is not one of {', '.join(names)}"
+        )
+    if tr.rule == "plateau" and tr.max_runs < max(tr.runs, tr.window):
+        w = _where(top["training"]) if "training" in top else _where(loc)
+        raise ConfigError(f"{w}: training.max_runs must be >= runs and window")
+    return proto
+
+
+def load_protocol(path: str | Path | None = None) -> Protocol:
+    """The protocol YAML at ``path`` (defaults for anything it leaves out), validated with
+    file:line errors; None gives the default protocol."""
+    from app.config import _Loc, _parse_yaml
+
+    if path is None:
+        return Protocol()
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{p}: no such protocol file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{p}: cannot read protocol file: {exc}") from None
+    loc = _parse_yaml(text, str(p))
+    assert isinstance(loc, _Loc)
+    return _protocol_from_loc(loc)
+
+
+def protocol_from_dict(tree: dict, file: str = "session.yaml protocol") -> Protocol:
+    from app.config import _locate
+
+    return _protocol_from_loc(_locate(tree, file))
+
+
+# ----------------------------------------------------------------------------- sidecar
+
+
+def write_atomic(path: Path, text: str) -> None:
+    """Replace ``path`` with ``text`` so that a crash leaves the old or the new file, never
+    half of one: write a temporary file beside it, fsync, rename, fsync the folder."""
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    with open(tmp, "w", encoding="utf-8") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+    try:
+        fd = os.open(path.parent, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+    except OSError:
+        pass
+
+
+def _num(v: Any) -> float | None:
+    if isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v):
+        return float(v)
+    return None
+
+
+@dataclass
+class RunPlan:
+    """What the next run is: its number, kind, condition, configuration, file and header
+    metadata (pass ``meta`` to the Recorder)."""
+
+    number: int
+    kind: str  # training | measurement
+    condition: Condition
+    config: Config
+    seed: int
+    path: Path
+    meta: dict
+    plateau_pending: bool = False  # the plateau is reached: ask the experimenter to confirm
+
+
+@dataclass
+class PlateauStatus:
+    reached: bool
+    window: list[float]  # RMS(e_y) of the last N counted training runs
+    mean: float
+    spread: float  # max |rms - mean| / mean
+    tolerance: float
+    training_runs: int
+    at_max: bool  # max_runs reached without a plateau
+
+
+class SessionRunner:
+    """Decides the next run of a subject's session and records each outcome."""
+
+    def __init__(
+        self,
+        data_dir: str | Path,
+        subject: str,
+        *,
+        protocol: Protocol | None = None,
+        protocol_file: str | None = None,
+        session: int | None = None,
+        config: Config | None = None,
+    ) -> None:
+        self.subject = check_subject(subject)
+        self.data_dir = Path(data_dir)
+        self.base_config = config or load_config()
+        subj_dir = self.data_dir / f"sub-{subject}"
+        if session is None:
+            session = self._pick_session(subj_dir)
+        if not 1 <= session <= 99:
+            raise UsageError(f"session {session}: must be within 1..99")
+        self.session = session
+        self.dir = subj_dir / f"ses-{session:02d}"
+        self.sidecar = self.dir / SIDECAR
+        if self.sidecar.exists():
+            self.state = self._load_sidecar()
+            stored = protocol_from_dict(self.state["protocol"], f"{self.sidecar}: protocol")
+            if protocol is not None and protocol != stored:
+                raise UsageError(
+                    f"{self.sidecar}: this session was started with another protocol; "
+                    "resume it without --protocol or start a new session"
+                )
+            self.protocol = stored
+        else:
+            self.protocol = protocol or Protocol()
+            self.state = {
+                "format": "lrsim-session",
+                "version": 1,
+                "subject": subject,
+                "session": session,
+                "protocol_file": protocol_file,
+                "protocol": to_dict(self.protocol),
+                "created": utc_now(),
+                "updated": utc_now(),
+                "status": "training",
+                "plateau": None,
+                "runs": [],
+            }
+        self.recovered = self._recover()
+        self._save()
+
+    # ------------------------------------------------------------------ files
+    def _pick_session(self, subj_dir: Path) -> int:
+        """The latest session if it is not finished (resume), else the next number."""
+        nums = sorted(int(p.name[4:]) for p in subj_dir.glob("ses-*") if p.name[4:].isdigit())
+        if not nums:
+            return 1
+        last = subj_dir / f"ses-{nums[-1]:02d}" / SIDECAR
+        try:
+            status = (yaml.safe_load(last.read_text(encoding="utf-8")) or {}).get("status")
+        except (OSError, yaml.YAMLError):
+            status = None
+        return nums[-1] if status not in ("finished", "aborted") else nums[-1] + 1
+
+    def _load_sidecar(self) -> dict:
+        try:
+            st = yaml.safe_load(self.sidecar.read_text(encoding="utf-8"))
+        except (OSError, yaml.YAMLError) as exc:
+            raise UsageError(f"{self.sidecar}: cannot read: {exc}") from None
+        if not isinstance(st, dict) or st.get("format") != "lrsim-session":
+            raise UsageError(f"{self.sidecar}: not an lrsim session file")
+        if st.get("subject") != self.subject:
+            raise UsageError(f"{self.sidecar}: belongs to subject {st.get('subject')!r}")
+        st.setdefault("runs", [])
+        return st
+
+    def _save(self) -> None:
+        self.dir.mkdir(parents=True, exist_ok=True)
+        self.state["updated"] = utc_now()
+        write_atomic(self.sidecar, yaml.safe_dump(self.state, sort_keys=False))
+
+    def run_path(self, number: int) -> Path:
+        return self.dir / f"sub-{self.subject}_ses-{self.session:02d}_run-{number:03d}{EXTENSION}"
+
+    def _files(self) -> dict[int, Path]:
+        out = {}
+        for p in self.dir.glob(f"*{EXTENSION}"):
+            m = RUN_RE.fullmatch(p.name)
+            if m and m.group(1) == self.subject and int(m.group(2)) == self.session:
+                out[int(m.group(3))] = p
+        return out
+
+    def _recover(self) -> list[int]:
+        """Run files without an outcome in the sidecar (the program died during or right
+        after them): add them from the file itself; a torn one counts as aborted."""
+        known = {r["run"] for r in self.state["runs"]}
+        added = []
+        for num, path in sorted(self._files().items()):
+            if num in known:
+                continue
+            entry = self._entry_from_file(num, path)
+            self.state["runs"].append(entry)
+            added.append(num)
+        self.state["runs"].sort(key=lambda r: r["run"])
+        return added
+
+    def _entry_from_file(self, num: int, path: Path, kind: str | None = None,
+                         condition: str | None = None) -> dict:
+        try:
+            d = read_run(path)
+        except RunFileError as exc:
+            return {"run": num, "file": path.name, "kind": kind or "unknown",
+                    "condition": condition, "complete": False, "reason": f"unreadable: {exc}",
+                    "ticks": 0, "rms_ey_m": None, "max_ey_m": None, "recovered": True}
+        m = d.metrics()
+        reason = d.footer.get("reason") if d.footer else "torn: no footer (the program died)"
+        return {
+            "run": num, "file": path.name,
+            "kind": kind or d.run.get("kind", "unknown"),
+            "condition": condition or d.run.get("condition"),
+            "started": d.header.get("created"),
+            "ended": d.footer.get("ended") if d.footer else None,
+            "complete": d.complete, "reason": reason, "ticks": d.n_ticks,
+            "rms_ey_m": _num(m["rms_ey_m"]), "max_ey_m": _num(m["max_ey_m"]),
+            "recovered": True,
+        }
+
+    # ------------------------------------------------------------------ decisions
+    def _counted(self, kind: str) -> list[dict]:
+        return [r for r in self.state["runs"] if r.get("kind") == kind and r.get("complete")
+                and not r.get("excluded")]
+
+    def plateau(self) -> PlateauStatus:
+        tr = self.protocol.training
+        runs = self._counted("training")
+        rms = [r["rms_ey_m"] for r in runs if _num(r.get("rms_ey_m")) is not None]
+        win = rms[-tr.window:] if len(rms) >= tr.window else []
+        mean = sum(win) / len(win) if win else math.nan
+        spread = max(abs(v - mean) for v in win) / mean if win and mean > 0 else math.nan
+        reached = bool(win) and len(runs) >= tr.runs and spread <= tr.tolerance
+        return PlateauStatus(reached, win, mean, spread, tr.tolerance, len(runs),
+                             len(runs) >= tr.max_runs)
+
+    @property
+    def status(self) -> str:
+        return self.state["status"]
+
+    def _training_done(self) -> bool:
+        tr = self.protocol.training
+        if tr.rule == "fixed":
+            return len(self._counted("training")) >= tr.runs
+        return bool(self.state.get("plateau") and self.state["plateau"].get("confirmed"))
+
+    def _measurement_condition(self) -> Condition | None:
+        done = self._counted("measurement")
+        per = self.protocol.measurement.runs
+        for c in self.protocol.conditions:
+            if sum(1 for r in done if r.get("condition") == c.name) < per:
+                return c
+        return None
+
+    def next_plan(self) -> RunPlan | None:
+        """The next run, or None when the session is finished or aborted."""
+        if self.status in ("finished", "aborted"):
+            return None
+        pending = False
+        if self._training_done():
+            cond = self._measurement_condition()
+            if cond is None:
+                self.state["status"] = "finished"
+                self._save()
+                return None
+            kind = "measurement"
+        else:
+            kind, cond = "training", self.protocol.training_condition
+            if self.protocol.training.rule == "plateau":
+                st = self.plateau()
+                pending = st.reached or st.at_max
+        if self.state["status"] != kind:
+            self.state["status"] = kind
+            self._save()
+        nums = [r["run"] for r in self.state["runs"]] + list(self._files())
+        number = max(nums, default=0) + 1
+        if number > 999:
+            raise UsageError(f"{self.dir}: run numbers are exhausted (999)")
+        cfg = self.base_config.replace(**{
+            "disturbance.gain": cond.disturbance_gain,
+            "display.scene": cond.scene,
+            "pilot.model": cond.pilot,
+        })
+        meta = {"subject": self.subject, "session": self.session, "run": number,
+                "kind": kind, "condition": cond.name, "protocol": self.protocol.name}
+        return RunPlan(number, kind, cond, cfg, seed=self.session * 1000 + number,
+                       path=self.run_path(number), meta=meta, plateau_pending=pending)
+
+    # ------------------------------------------------------------------ outcomes & actions
+    def record(self, plan: RunPlan, outcome: Any | None, error: str | None = None) -> dict:
+        """Store a run's outcome (or, with outcome None, what its file holds)."""
+        if outcome is None:
+            entry = self._entry_from_file(plan.number, plan.path, plan.kind, plan.condition.name)
+            entry.pop("recovered", None)
+            if error:
+                entry["reason"] = error
+        else:
+            entry = {
+                "run": plan.number, "file": plan.path.name, "kind": plan.kind,
+                "condition": plan.condition.name,
+                "started": None, "ended": utc_now(),
+                "complete": bool(outcome.complete), "reason": outcome.reason,
+                "ticks": int(outcome.ticks),
+                "rms_ey_m": _num(outcome.metrics.get("rms_ey_m")),
+                "max_ey_m": _num(outcome.metrics.get("max_ey_m")),
+            }
+            if plan.path.exists():
+                try:
+                    entry["started"] = read_run(plan.path).header.get("created")
+                except RunFileError:
+                    pass
+        self.state["runs"] = [r for r in self.state["runs"] if r["run"] != plan.number]
+        self.state["runs"].append(entry)
+        self.state["runs"].sort(key=lambda r: r["run"])
+        self._save()
+        return entry
+
+    def fly_next(self, fly: Callable[[RunPlan, Path], Any]) -> tuple[RunPlan, dict] | None:
+        """Plan the next run, fly it, record the outcome (also when ``fly`` raises: the run
+        is recorded from its file, then the error goes on)."""
+        plan = self.next_plan()
+        if plan is None:
+            return None
+        try:
+            outcome = fly(plan, plan.path)
+        except BaseException as exc:
+            self.record(plan, None, error=f"{type(exc).__name__}: {exc}")
+            raise
+        return plan, self.record(plan, outcome)
+
+    def run_session(
+        self,
+        fly: Callable[[RunPlan, Path], Any],
+        confirm_plateau: Callable[[PlateauStatus], bool] = lambda status: True,
+        max_runs: int | None = None,
+    ) -> list[dict]:
+        """Fly runs until the session is finished; when the plateau is reached (or training
+        hits max_runs) ``confirm_plateau`` is asked (the experimenter, in the lab)."""
+        done = []
+        while max_runs is None or len(done) < max_runs:
+            plan = self.next_plan()
+            if plan is None:
+                break
+            if plan.plateau_pending and confirm_plateau(self.plateau()):
+                self.confirm_plateau()
+                continue
+            res = self.fly_next(fly)
+            if res is None:
+                break
+            done.append(res[1])
+        return done
+
+    def confirm_plateau(self) -> None:
+        """The experimenter agrees that training has plateaued: measurement runs follow."""
+        st = self.plateau()
+        self.state["plateau"] = {
+            "confirmed": True, "at_run": max((r["run"] for r in self.state["runs"]), default=0),
+            "window_rms_ey_m": st.window, "mean_rms_ey_m": _num(st.mean),
+            "spread": _num(st.spread), "reached": st.reached, "time": utc_now(),
+        }
+        self._save()
+
+    def repeat_last(self, reason: str = "repeated by the experimenter") -> dict | None:
+        """Exclude the last run from the counts (its file stays): the next plan repeats its
+        kind and condition under a new run number."""
+        if not self.state["runs"]:
+            return None
+        last = self.state["runs"][-1]
+        last["excluded"] = True
+        last["note"] = reason
+        self._save()
+        return last
+
+    def abort_session(self, reason: str = "aborted by the experimenter") -> None:
+        self.state["status"] = "aborted"
+        self.state["abort_reason"] = reason
+        self._save()
+
+    @property
+    def runs(self) -> list[dict]:
+        return [dict(r) for r in self.state["runs"]]
+
