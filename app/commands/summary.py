@@ -1,0 +1,41 @@
+"""``lrsim summary DIR``: a session's runs table and its learning curve (Fig. 13)."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("summary", help="runs table and learning curve of a session folder")
+    p.add_argument("dir", metavar="DIR", help="a session folder (DATA/sub-ID/ses-NN)")
+    p.add_argument("--plot", metavar="PNG", default=None,
+                   help="where to save the learning curve (default DIR/learning_curve.png)")
+    p.add_argument("--no-plot", action="store_true", help="print the table only")
+    p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
+    p.set_defaults(func=main)
+
+
+def main(args: argparse.Namespace) -> int:
+    import dataclasses
+    from pathlib import Path
+
+    from app.commands.common import print_json
+    from sessions.summary import format_table, plot_learning_curve, session_rows
+
+    rows, side = session_rows(args.dir)
+    head = ""
+    if side:
+        head = (f"subject {side.get('subject')}, session {side.get('session')}, "
+                f"status {side.get('status')}")
+        print(head)
+    print(format_table(rows))
+    png = None
+    if not args.no_plot:
+        png = plot_learning_curve(rows, args.plot or Path(args.dir) / "learning_curve.png",
+                                  title=head)
+        print(f"learning curve: {png}")
+    if args.json:
+        print_json({"session": {k: side.get(k) for k in ("subject", "session", "status")},
+                    "runs": [dataclasses.asdict(r) for r in rows],
+                    "plot": str(png) if png else None})
+    return 0

@@ -1,0 +1,131 @@
+"""A session at a glance: the runs table (run, kind, RMS, max, complete) and the learning
+curve of the paper's Fig. 13 (RMS(e_y) and max|e_y| per run, measurement runs marked).
+
+The numbers come from the run files themselves (over the measurement window), so a torn run
+or a session whose sidecar was lost still shows; the sidecar adds kind, exclusions, status.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import yaml
+
+from app.errors import UsageError
+from sessions.runfile import EXTENSION, RunFileError, read_run
+from sessions.session import RUN_RE, SIDECAR
+
+
+@dataclass
+class Row:
+    run: int
+    file: str
+    kind: str
+    condition: str
+    rms_ey_m: float
+    max_ey_m: float
+    ticks: int
+    complete: bool
+    excluded: bool
+    note: str
+
+
+def session_rows(folder: str | Path) -> tuple[list[Row], dict]:
+    """Rows for every run file in ``folder`` (sorted by run number) and the sidecar (or {})."""
+    d = Path(folder)
+    if not d.is_dir():
+        raise UsageError(f"{d}: not a folder")
+    side: dict = {}
+    if (d / SIDECAR).exists():
+        try:
+            side = yaml.safe_load((d / SIDECAR).read_text(encoding="utf-8")) or {}
+        except yaml.YAMLError as exc:
+            raise UsageError(f"{d / SIDECAR}: cannot read: {exc}") from None
+    by_run = {r.get("run"): r for r in side.get("runs", []) if isinstance(r, dict)}
+    files = []
+    for p in d.glob(f"*{EXTENSION}"):
+        m = RUN_RE.fullmatch(p.name)
+        files.append((int(m.group(3)) if m else None, p))
+    if not files:
+        raise UsageError(f"{d}: no {EXTENSION} run files here")
+    unnumbered = sorted(p for n, p in files if n is None)
+    numbered = sorted((n, p) for n, p in files if n is not None)
+    start = max((n for n, _ in numbered), default=0)
+    numbered += [(start + i + 1, p) for i, p in enumerate(unnumbered)]
+    rows = []
+    for num, p in numbered:
+        entry = by_run.get(num, {})
+        try:
+            data = read_run(p)
+        except RunFileError as exc:
+            rows.append(Row(num, p.name, entry.get("kind", "?"), entry.get("condition") or "",
+                            math.nan, math.nan, 0, False, bool(entry.get("excluded")), str(exc)))
+            continue
+        m = data.metrics()
+        note = "" if data.complete else (
+            (data.footer or {}).get("reason") or "torn (no footer)")
+        rows.append(Row(
+            num, p.name, entry.get("kind") or data.run.get("kind") or "run",
+            entry.get("condition") or data.run.get("condition") or "",
+            m["rms_ey_m"], m["max_ey_m"], data.n_ticks, data.complete,
+            bool(entry.get("excluded")), note,
+        ))
+    return rows, side
+
+
+def format_table(rows: list[Row]) -> str:
+    lines = [f"{'run':>4}  {'kind':<12} {'condition':<14} {'RMS(e_y) m':>10} "
+             f"{'max|e_y| m':>10} {'ticks':>6}  complete"]
+    for r in rows:
+        flag = "yes" if r.complete else "NO"
+        extra = ("  excluded" if r.excluded else "") + (f"  ({r.note})" if r.note else "")
+        lines.append(f"{r.run:>4}  {r.kind:<12} {r.condition[:14]:<14} {r.rms_ey_m:>10.4f} "
+                     f"{r.max_ey_m:>10.4f} {r.ticks:>6}  {flag}{extra}")
+    return "\n".join(lines)
+
+
+def plot_learning_curve(rows: list[Row], out: str | Path, title: str = "") -> Path:
+    """Fig. 13: RMS(e_y) and max|e_y| per run; training open, measurement filled, runs that
+    did not complete (or were excluded) as crosses."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7, 5.5))
+    for ax, key, label in ((axes[0], "rms_ey_m", "RMS(e_y) [m]"),
+                           (axes[1], "max_ey_m", "max|e_y| [m]")):
+        good = [r for r in rows if r.complete and not r.excluded]
+        ax.plot([r.run for r in good], [getattr(r, key) for r in good], "-", color="0.6",
+                lw=1, zorder=1)
+        for kind, style in (("training", dict(mfc="white", marker="o")),
+                            ("measurement", dict(mfc="C0", marker="s"))):
+            sel = [r for r in good if r.kind == kind]
+            ax.plot([r.run for r in sel], [getattr(r, key) for r in sel], ls="none",
+                    color="C0", label=kind, zorder=2, **style)
+        other = [r for r in good if r.kind not in ("training", "measurement")]
+        if other:
+            ax.plot([r.run for r in other], [getattr(r, key) for r in other], "D",
+                    color="C2", ls="none", label="run")
+        bad = [r for r in rows if not r.complete or r.excluded]
+        if bad:
+            ax.plot([r.run for r in bad], [getattr(r, key) for r in bad], "x", color="C3",
+                    ls="none", label="aborted / excluded")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+        ax.margins(x=0.05, y=0.15)
+        ax.set_ylim(bottom=0)
+    meas = [r.run for r in rows if r.kind == "measurement"]
+    if meas:
+        for ax in axes:
+            ax.axvspan(min(meas) - 0.5, max(meas) + 0.5, color="C0", alpha=0.07, lw=0)
+    axes[0].legend(loc="upper right", fontsize=8)
+    axes[1].set_xlabel("run")
+    axes[0].set_title(title or "learning curve")
+    fig.tight_layout()
+    out = Path(out)
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out
