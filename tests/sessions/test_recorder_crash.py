@@ -36,7 +36,7 @@ from sessions.session import Measurement, Protocol, SessionRunner, Training
 class Started(SinkBase):
     def on_frame(self, k, frame):
         if k == 0:
-            print(f"T0 {time.time() - float(frame[1])!r}", flush=True)  # wall time of tick 0's start
+            print(f"T0 {time.time() - float(frame[1])!r}", flush=True)  # tick 0 start
 
 r = SessionRunner(sys.argv[1], "K9", protocol=Protocol(
     training=Training(rule="fixed", runs=1), measurement=Measurement(runs=1)))

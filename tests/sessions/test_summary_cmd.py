@@ -1,0 +1,53 @@
+"""lrsim summary DIR: the runs table from the files and the Fig. 13 PNG; bench record runs."""
+
+from __future__ import annotations
+
+import argparse
+import json
+
+from app.cli import main as cli
+from app.clock import SimClock
+from app.loop import run
+from pilot_models.model_pilot import ModelPilot
+from sessions.recorder import Recorder
+from sessions.runfile import read_run
+from sessions.session import Condition, Measurement, Protocol, SessionRunner, Training
+
+
+def test_summary_table_and_plot(tmp_path, capsys):
+    proto = Protocol(conditions=(Condition(name="m", input="model", pilot="LFF"),),
+                     training=Training(rule="fixed", runs=2), measurement=Measurement(runs=2))
+    r = SessionRunner(tmp_path, "S2", protocol=proto)
+
+    def fly(plan, path):
+        return run(plan.config, SimClock(), ModelPilot(plan.config),
+                   [Recorder(path, plan.meta)], seed=plan.seed, duration_s=7.0)
+
+    r.run_session(fly)
+    torn = r.run_path(3)
+    torn.write_bytes(torn.read_bytes()[:-3000])  # a torn measurement run
+    png = tmp_path / "curve.png"
+    assert cli(["summary", str(r.dir), "--plot", str(png), "--json"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    res = json.loads(out[-1])
+    assert [x["kind"] for x in res["runs"]] == ["training", "training", "measurement",
+                                                "measurement"]
+    assert [x["complete"] for x in res["runs"]] == [True, True, False, True]
+    for x in res["runs"]:
+        m = read_run(r.dir / x["file"]).metrics()
+        assert x["rms_ey_m"] == m["rms_ey_m"] and x["max_ey_m"] == m["max_ey_m"]
+    assert any(line.startswith("   3  measurement") and " NO " in line for line in out)
+    data = png.read_bytes()
+    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+    assert cli(["summary", str(tmp_path / "nothing")]) == 2
+
+
+def test_bench_record_runs(capsys):
+    from app.commands import bench_record
+
+    p = argparse.ArgumentParser()
+    bench_record.add_arguments(p)
+    assert bench_record.main(p.parse_args(["--runs", "1", "--realtime-s", "0.3", "--json"])) == 0
+    res = json.loads(capsys.readouterr().out.splitlines()[-1])
+    assert set(res["loop_ticks_per_s"]) == {"plain", "recorded"}
+    assert res["realtime"]["recorded"]["p99_ms"] > 0
