@@ -90,6 +90,7 @@ class Recorder(SinkBase):
         _fsync_dir(self.path.parent)
         self.bytes_written = f.tell()
         self._cols = [(name, ch.INDEX[name]) for name in run.channels]
+        self._col_index = np.array([i for _, i in self._cols])
         self._block_ticks = max(1, int(round(self.block_s * run.timeline.rate_hz)))
         self._rows = []
         self._append = self._rows.append
@@ -173,7 +174,8 @@ class Recorder(SinkBase):
         if isinstance(item, tuple):
             _, index, k0, rows = item
             arr = np.frombuffer(b"".join(rows), dtype=np.float64).reshape(len(rows), -1)
-            cols = {name: arr[:, i] for name, i in self._cols}
+            by_channel = np.ascontiguousarray(arr[:, self._col_index].T, dtype="<f8")
+            cols = {name: by_channel[j] for j, (name, _) in enumerate(self._cols)}
             return packb(block_record(index, k0, cols))
         return packb(item)  # an event or the footer
 

@@ -142,8 +142,9 @@ def block_record(index: int, tick0: int, columns: dict[str, np.ndarray]) -> dict
     """A block record: every channel as n little-endian float64, plus a CRC-32 of the
     channels' bytes concatenated in order (so an altered sample is found, not just a torn
     record)."""
-    data = {name: np.ascontiguousarray(col, dtype=SAMPLE).tobytes() for name, col in
-            columns.items()}
+    data = {name: (col if col.dtype == SAMPLE and col.flags.c_contiguous
+                   else np.ascontiguousarray(col, dtype=SAMPLE)).tobytes()
+            for name, col in columns.items()}
     n = len(next(iter(columns.values()))) if columns else 0
     crc = 0
     for b in data.values():
