@@ -11,7 +11,9 @@ sees (normal, abort, Ctrl-C, exception); a kill -9 leaves a torn file that the r
 from __future__ import annotations
 
 import collections
+import contextlib
 import os
+import signal
 import threading
 import time
 from pathlib import Path
@@ -124,6 +126,10 @@ class Recorder(SinkBase):
         if self.closed or self._file is None:
             return
         self.closed = True
+        with _sigint_deferred():  # an impatient second Ctrl-C must not cost the footer
+            self._close(outcome)
+
+    def _close(self, outcome: Outcome) -> None:
         try:
             if self._rows:
                 self._push_block()
@@ -216,6 +222,26 @@ class Recorder(SinkBase):
                 self._error = exc
                 with self._drained:
                     self._drained.notify_all()
+
+
+@contextlib.contextmanager
+def _sigint_deferred():
+    """Ignore Ctrl-C while the footer is written (main thread only). It is not raised again
+    afterwards: the run is ending anyway, and raising from a sink's close would keep the
+    loop from closing the other sinks."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    try:
+        old = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    except (ValueError, OSError):  # not allowed here (embedded interpreter)
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
 
 
 def _fsync_dir(d: Path) -> None:

@@ -2,7 +2,8 @@
 
 1. The headless tick loop (SimClock, RLFF model pilot with remnant, 60 s runs) with and
    without the Recorder, interleaved, medians: loop ticks/s (the loop's own elapsed time)
-   and whole runs/s (also creating the file, the header's fsync and the closing write+fsync).
+   and whole runs (also creating the file, the header's fsync and the closing write+fsync),
+   in wall time and in process CPU time (both threads; steadier on a shared machine).
 2. A short real-time run with and without recording: the p99 of the tick period (from the
    wall channel). The real-time clock here is ``sessions.replay.PacedClock`` (sleep, then spin)
    until the lab's WallClock is merged; then pass that one instead (see ``_realtime_clock``).
@@ -63,15 +64,18 @@ def main(args: argparse.Namespace) -> int:
         run(cfg, SimClock(), ModelPilot(cfg), [], seed=0)  # compile / load the kernels
         loop = {"plain": [], "recorded": []}
         whole = {"plain": [], "recorded": []}
+        cpu = {"plain": [], "recorded": []}
         for i in range(args.runs):
             for kind in ("plain", "recorded") if i % 2 == 0 else ("recorded", "plain"):
                 sinks = [Recorder(f"{tmp}/h{i}.lrrun")] if kind == "recorded" else []
-                t0 = time.perf_counter()
+                c0, t0 = time.process_time(), time.perf_counter()
                 out = run(cfg, SimClock(), ModelPilot(cfg), sinks, seed=i)
                 whole[kind].append(time.perf_counter() - t0)
+                cpu[kind].append(time.process_time() - c0)
                 loop[kind].append(out.timing["elapsed_s"])
         med = {k: statistics.median(v) for k, v in loop.items()}
         medw = {k: statistics.median(v) for k, v in whole.items()}
+        medc = {k: statistics.median(v) for k, v in cpu.items()}
         res = {
             "ticks_per_run": n,
             "runs": args.runs,
@@ -79,6 +83,8 @@ def main(args: argparse.Namespace) -> int:
             "loop_cost_pct": 100.0 * (med["recorded"] / med["plain"] - 1.0),
             "whole_run_s": medw,
             "whole_run_cost_pct": 100.0 * (medw["recorded"] / medw["plain"] - 1.0),
+            "cpu_s": medc,
+            "cpu_cost_pct": 100.0 * (medc["recorded"] / medc["plain"] - 1.0),
         }
         print(f"headless, {args.runs} x 60 s RLFF runs each, medians:")
         print(f"  loop only : {n / med['plain']:>9.0f} ticks/s plain, "
@@ -86,6 +92,8 @@ def main(args: argparse.Namespace) -> int:
               f"{res['loop_cost_pct']:+.1f} %")
         print(f"  whole run : {medw['plain'] * 1e3:7.1f} ms plain, {medw['recorded'] * 1e3:7.1f} ms"
               f" recorded (file, fsyncs, close) -> {res['whole_run_cost_pct']:+.1f} %")
+        print(f"  CPU (both threads): {medc['plain'] * 1e3:7.1f} ms plain, "
+              f"{medc['recorded'] * 1e3:7.1f} ms recorded -> {res['cpu_cost_pct']:+.1f} %")
         if args.realtime_s > 0:
             rt = {}
             for kind in ("plain", "recorded"):
