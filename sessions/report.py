@@ -1,10 +1,10 @@
 """The paper's analysis of a folder of runs (Figs. 13-18) as one self-contained HTML page,
 with every plotted number also in JSON and CSV.
 
-``analyze_runs`` computes the numbers from plain arrays (``RunData``), ``make_figures`` draws
+``analyze_runs`` computes the numbers from plain arrays (``RunSignals``), ``make_figures`` draws
 them (matplotlib, Agg) from those numbers only, and ``write_report`` embeds the figures as
 base64 PNG in an HTML file that needs no network. ``load_run`` reads a ``.lrrun`` file through
-the sessions reader (``sessions.runfile.read_run``) into a ``RunData``.
+the sessions reader (``sessions.runfile.read_run``) into a ``RunSignals``.
 """
 
 from __future__ import annotations
@@ -28,7 +28,7 @@ REQUIRED = ("u", "f_t", "e_y")
 
 
 @dataclass
-class RunData:
+class RunSignals:
     """One run's signals and what the analysis needs to know about it."""
 
     name: str
@@ -53,56 +53,49 @@ class RunData:
         return Record(self.u, self.f_t, self.e_y, self.start, 1.0 / self.rate_hz)
 
 
-def _config_of(run: Any) -> Config:
-    from app.config import ConfigError, from_dict
-
-    c = getattr(run, "config", None)
-    if isinstance(c, Config):
-        return c
-    if isinstance(c, dict):
-        try:
-            return from_dict(c)
-        except ConfigError:
-            pass
-    return load_config()
-
-
-def load_run(path: str | Path) -> RunData:
-    """A run file as ``RunData``; any problem -> UsageError naming the file."""
+def load_run(path: str | Path) -> RunSignals:
+    """A run file as ``RunSignals`` via the sessions reader (torn files give what they
+    hold, ``complete`` false); any problem -> UsageError naming the file."""
     p = Path(path)
     if not p.is_file():
         raise UsageError(f"{p}: no such run file")
     try:
         from sessions.runfile import read_run
-    except ImportError as exc:  # the sessions reader is not on this branch yet
+    except ImportError as exc:  # the sessions reader is not on this branch
         raise UsageError(f"{p}: cannot read run files here ({exc})") from None
     try:
         run = read_run(p)
-    except Exception as exc:  # the reader's own errors: already worded, keep them one line
+    except UsageError:
+        raise
+    except Exception as exc:  # keep any reader failure to one line
         msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
         raise UsageError(f"{p}: not a readable run file: {msg}") from None
     chans = getattr(run, "channels", None) or {}
     missing = [c for c in REQUIRED if c not in chans]
     if missing:
         raise UsageError(f"{p}: run file has no {', '.join(missing)} channel")
-    cfg = _config_of(run)
-    rate = float(getattr(run, "rate_hz", None) or cfg.timing.rate_hz)
-    start = int(round(cfg.timing.measurement_start_s * rate))
+    rate = float(run.rate_hz)
+    start = getattr(run, "measurement_start_tick", None)
+    if not isinstance(start, int):
+        start = int(round(load_config().timing.measurement_start_s * rate))
     u = np.asarray(chans["u"], dtype=np.float64)
     t = np.asarray(chans["t"], dtype=np.float64) if "t" in chans else np.arange(u.size) / rate
-    header = getattr(run, "header", None) or {}
-    info = header.get("run", {}) if isinstance(header, dict) else {}
-    return RunData(
+    info = getattr(run, "run", None)
+    info = info if isinstance(info, dict) else {}
+    number = info.get("run")
+    kind = info.get("kind")
+    return RunSignals(
         name=p.name, t=t, u=u,
         f_t=np.asarray(chans["f_t"], dtype=np.float64),
         e_y=np.asarray(chans["e_y"], dtype=np.float64),
-        rate_hz=rate, start=start, complete=bool(getattr(run, "complete", True)),
-        number=info.get("run") if isinstance(info.get("run"), int) else None,
-        meta={"run": info, "path": str(p)},
+        rate_hz=rate, start=start, complete=bool(run.complete),
+        kind=kind if kind in ("training", "measurement") else "measurement",
+        number=number if isinstance(number, int) and not isinstance(number, bool) else None,
+        meta={"run": info, "path": str(p), "notes": list(getattr(run, "notes", []) or [])},
     )
 
 
-def check_fit_length(run: RunData, n_params: int, max_lag: int) -> None:
+def check_fit_length(run: RunSignals, n_params: int, max_lag: int) -> None:
     if run.start < max_lag:
         raise UsageError(f"{run.name}: delays/orders reach {max_lag} ticks before the window")
     if run.u.shape[0] - run.start <= 2 * n_params + 10:
@@ -140,7 +133,7 @@ def session_kinds(folder: Path) -> dict[str | int, str]:
     return out
 
 
-def load_folder(folder: str | Path) -> list[RunData]:
+def load_folder(folder: str | Path) -> list[RunSignals]:
     """Every .lrrun file of a folder (sorted by name), kinds from session.yaml if present,
     else every complete run counts as a measurement run."""
     d = Path(folder)
@@ -154,8 +147,8 @@ def load_folder(folder: str | Path) -> list[RunData]:
     for i, f in enumerate(files):
         r = load_run(f)
         r.number = r.number if r.number is not None else i + 1
-        if kinds:
-            r.kind = kinds.get(f.name, kinds.get(r.number, "training"))
+        # session.yaml decides; without it every complete run is a measurement run
+        r.kind = kinds.get(f.name, kinds.get(r.number, "training")) if kinds else "measurement"
         r.kind = r.kind if r.complete else f"{r.kind} (incomplete)"
         runs.append(r)
     return runs
@@ -169,7 +162,7 @@ def _finite(x: float) -> float | None:
 
 
 def analyze_runs(
-    runs: Sequence[RunData],
+    runs: Sequence[RunSignals],
     cfg: Config | None = None,
     *,
     na: int | None = None,

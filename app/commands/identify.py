@@ -47,7 +47,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def identify_run(run, na: int, nb: int, nk: tuple[int, int] | None) -> dict:
-    """The JSON row of one run (``sessions.report.RunData``)."""
+    """The JSON row of one run (``sessions.report.RunSignals``)."""
     from pilot_models.arx import NK_MAX, ArxData, choose_delays, fit_arx, max_lag
     from sessions.report import check_fit_length
 

@@ -14,12 +14,12 @@ from pilot_models import theory as th
 from pilot_models.arx import fit_arx
 from pilot_models.batch import simulate
 from plant import channels as ch
-from sessions.report import RunData, analyze_runs, make_figures, write_report
+from sessions.report import RunSignals, analyze_runs, make_figures, write_report
 
 
 def _run(cfg, name, model, seed, kind="measurement"):
     fr = simulate(cfg, model, remnant=True, seed=seed)
-    return RunData(name=name, t=fr[:, ch.T], u=fr[:, ch.U], f_t=fr[:, ch.F_T],
+    return RunSignals(name=name, t=fr[:, ch.T], u=fr[:, ch.U], f_t=fr[:, ch.F_T],
                    e_y=fr[:, ch.E_Y], start=500, kind=kind, number=seed + 1)
 
 
