@@ -414,6 +414,30 @@ class ArxData(Record):
         return self.make_model(na, nb_ft, nb_ey, nk_ft, nk_ey, theta, rss, inv_gram, with_vaf)
 
 
+    def fit_orders(
+        self, na_values: list[int], nb: int, nk: tuple[int, int]
+    ) -> list[tuple[np.ndarray, np.ndarray, np.ndarray, float]]:
+        """(a, b_ft, b_ey, RSS) for every n_a in ``na_values`` at one n_b: the columns are
+        ordered [B_ft, B_ey, A, u] so each n_a is a leading block of one QR, and only a
+        triangular solve per n_a remains (the order search's inner loop)."""
+        from scipy.linalg import solve_triangular
+
+        nk_ft, nk_ey = nk
+        full = self.columns(self.na_max, nb, nb, nk_ft, nk_ey)
+        na_cols, rest = full[: self.na_max], full[self.na_max :]
+        order = np.concatenate([rest[:-1], na_cols, rest[-1:]])
+        t = qr_r(np.asfortranarray(self.r[:, order]))
+        y = t[:, -1]
+        out = []
+        for na in na_values:
+            k = 2 * nb + na
+            th = solve_triangular(t[:k, :k], y[:k], check_finite=False)
+            rss = float(y[k:] @ y[k:])
+            a = np.concatenate([[1.0], th[2 * nb :]])
+            out.append((a, th[:nb].copy(), th[nb : 2 * nb].copy(), rss))
+        return out
+
+
 def fit_arx(
     u: np.ndarray,
     f_t: np.ndarray,

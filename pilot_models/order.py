@@ -139,8 +139,8 @@ def order_table(
 ) -> OrderTable:
     """Fit every (n_a, n_b) on every run: simulated VAF (Eq. 22), stability, BIC.
 
-    Per run, one QR of the regressor of the largest order at that run's delays; each order is
-    then a small problem on its R factor (``ArxData.fit``)."""
+    Per run, one QR of the regressor of the largest order at that run's delays; then per n_b
+    one small QR of its R factor, and per n_a a triangular solve (``ArxData.fit_orders``)."""
     na_v = np.asarray(list(na_values), dtype=int)
     nb_v = np.asarray(list(nb_values), dtype=int)
     delays = run_delays(records, nk, delay_order, nk_max)
@@ -155,14 +155,15 @@ def order_table(
             rec.u, rec.f_t, rec.e_y, start=rec.start, na_max=na_max,
             lags_ft=(kf, kf + nb_max - 1), lags_ey=(ke, ke + nb_max - 1), dt=rec.dt,
         )
-        n_samples[r] = d.n
-        for i, na in enumerate(na_v):
-            for j, nb in enumerate(nb_v):
-                m = d.fit(int(na), int(nb), (kf, ke), with_vaf=False, with_cov=False)
-                stable[r, i, j] = schur_stable(m.a)
-                v = d.vaf_of(m.a, m.b_ft, m.b_ey, kf, ke)
+        n_samples[r] = n = d.n
+        for j, nb in enumerate(nb_v):
+            fits = d.fit_orders([int(x) for x in na_v], int(nb), (kf, ke))
+            for i, (a, b_ft, b_ey, rss) in enumerate(fits):
+                stable[r, i, j] = schur_stable(a)
+                v = d.vaf_of(a, b_ft, b_ey, kf, ke)
                 vaf[r, i, j] = v if np.isfinite(v) else -np.inf
-                bic[r, i, j] = m.bic
+                p = int(na_v[i]) + 2 * int(nb)
+                bic[r, i, j] = n * np.log(max(rss, 1e-300) / n) + p * np.log(n)
     return OrderTable(
         na_values=na_v, nb_values=nb_v, nk=delays, vaf=vaf, stable=stable, bic=bic,
         n_samples=n_samples,

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from scipy.signal import lfilter
 
 from pilot_models.arx import Record
@@ -59,3 +60,21 @@ def test_bic_finds_the_true_order_and_vaf_table_is_consistent():
     assert tab.vaf[0, i, j] == np.float64(tab.vaf[0, i, j])
     assert abs(tab.vaf[0, i, j] - direct.vaf) < 1e-8
     assert tab.stable[:, i, j].all()
+
+
+def test_nested_order_fits_equal_single_fits():
+    from pilot_models.arx import ArxData, fit_arx
+
+    rng = np.random.default_rng(4)
+    n = 2000
+    f_t = np.cumsum(rng.standard_normal(n)) * 0.1
+    e_y = rng.standard_normal(n)
+    u = lfilter([0.2, 0.1], [1.0, -0.8], f_t) + lfilter([0.5], [1.0, -0.3], e_y)
+    u += 0.01 * rng.standard_normal(n)
+    d = ArxData(u, f_t, e_y, start=30, na_max=6, lags_ft=(3, 8), lags_ey=(2, 7))
+    for nb in (1, 4, 6):
+        for na, (a, b_ft, b_ey, rss) in zip(range(1, 7), d.fit_orders(list(range(1, 7)), nb,
+                                                                        (3, 2))):
+            m = fit_arx(u, f_t, e_y, na, nb, (3, 2), start=30)
+            assert np.allclose(np.concatenate([a[1:], b_ft, b_ey]), m.theta, atol=1e-8)
+            assert rss == pytest.approx(m.rss, rel=1e-8)
