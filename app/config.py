@@ -36,6 +36,7 @@ class Timing:
     rate_hz: float = field(default=100.0, metadata=_pos())
     duration_s: float = field(default=60.0, metadata=_pos())
     measurement_start_s: float = field(default=5.0, metadata=_rng(0.0))
+    block_s: float = field(default=0.5, metadata=_rng(0.0, 1.0, lo_open=True))
 
     @property
     def dt(self) -> float:

@@ -5,6 +5,7 @@ timing:
   rate_hz: 100.0          # tick rate of the loop (SPEC §1)
   duration_s: 60.0        # one run
   measurement_start_s: 5.0  # run-in 0-5 s, measurement window [5 s, end)
+  block_s: 0.5            # frames reach bulk listeners (the recorder) in blocks this long
 
 target:                   # SPEC §2: 7th-order smooth steps
   distance_m: 121.92      # D = 400 ft

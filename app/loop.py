@@ -1,11 +1,17 @@
 """The one loop of every mode: lab run, headless model pilot, replay.
 
 Per tick k:  wall = clock.wait(k);  stick = source.read(frame_k);  plant.tick(k, ...);
-then every sink sees frame k (state at t_k, stick and u at t_k). The clock, the source and
+then the sinks see frame k (state at t_k, stick and u at t_k). The clock, the source and
 the sinks are what differ between modes; the loop does not know which it has.
 
+Sinks listen in one of two ways, or both: ``on_frame`` every tick (the motion stream, the
+scene: they need the newest frame at once) and ``on_block`` with every ``timing.block_s`` of
+frames as one array (the recorder, the score keeper: bulk work, nothing per tick). The
+compiled tick writes each finished frame into that block itself, so a bulk listener costs no
+Python per tick. Only the hooks a sink overrides are called.
+
 Per-tick Python is kept thin (one clock call, one source call, one compiled plant call, the
-sinks): a 60 s run takes well under a tenth of a second here (``lrsim bench core``).
+per-tick sinks): a 60 s run takes a few milliseconds here (``lrsim bench core``).
 """
 
 from __future__ import annotations
@@ -19,7 +25,7 @@ import numpy as np
 from app.config import Config
 from app.timeline import Timeline
 from plant import channels as ch
-from plant.helicopter import Plant
+from plant.helicopter import Plant, tick_rows_impl
 
 
 class RunAborted(Exception):
@@ -58,6 +64,12 @@ class Sink(Protocol):
     def on_event(self, k: int, name: str, data: dict) -> None: ...
 
     def on_frame(self, k: int, frame: np.ndarray) -> None: ...
+
+    def on_block(self, k0: int, rows: np.ndarray) -> None:
+        """Frames k0 .. k0+len(rows)-1 as rows (``plant.channels`` columns); the array is
+        reused for the next block: copy what you keep. The last block of a run may be short
+        and always comes before ``close``."""
+        ...
 
     def stats(self) -> dict:
         """Numbers this sink measured (render times, send counts), merged into the run's
@@ -101,7 +113,7 @@ class Outcome:
 
 
 class SinkBase:
-    """Convenience base: every hook does nothing."""
+    """Convenience base: every hook does nothing (and hooks left alone are never called)."""
 
     def start(self, run: RunInfo) -> None:
         pass
@@ -112,6 +124,9 @@ class SinkBase:
     def on_frame(self, k: int, frame: np.ndarray) -> None:
         pass
 
+    def on_block(self, k0: int, rows: np.ndarray) -> None:
+        pass
+
     def stats(self) -> dict:
         return {}
 
@@ -120,7 +135,7 @@ class SinkBase:
 
 
 class ScoreKeeper(SinkBase):
-    """RMS(e_y) and max|e_y| over the measurement window (SPEC §8)."""
+    """RMS(e_y) and max|e_y| over the measurement window (SPEC §8), from the frame blocks."""
 
     def __init__(self) -> None:
         self.k0 = 0
@@ -134,14 +149,16 @@ class ScoreKeeper(SinkBase):
         self.sum_sq = 0.0
         self.max_abs = 0.0
 
-    def on_frame(self, k: int, frame: np.ndarray) -> None:
-        if k >= self.k0:
-            e = frame[ch.E_Y]
-            self.sum_sq += e * e
-            self.n += 1
-            a = abs(e)
-            if a > self.max_abs:
-                self.max_abs = a
+    def on_block(self, k0: int, rows: np.ndarray) -> None:
+        skip = self.k0 - k0
+        if skip >= len(rows):
+            return
+        e = rows[max(0, skip) :, ch.E_Y]
+        self.sum_sq += float(np.dot(e, e))
+        self.n += len(e)
+        m = float(np.max(np.abs(e)))
+        if m > self.max_abs:
+            self.max_abs = m
 
     def metrics(self) -> dict[str, float]:
         rms = (self.sum_sq / self.n) ** 0.5 if self.n else float("nan")
@@ -150,6 +167,12 @@ class ScoreKeeper(SinkBase):
             "max_ey_m": float(self.max_abs) if self.n else float("nan"),
             "samples": self.n,
         }
+
+
+def _overrides(sink: object, hook: str) -> bool:
+    """Whether a sink really implements ``hook`` (SinkBase's do-nothing hooks are skipped)."""
+    impl = getattr(type(sink), hook, None)
+    return impl is not None and impl is not getattr(SinkBase, hook)
 
 
 def run(
@@ -173,21 +196,37 @@ def run(
     chans = ch.BASE_CHANNELS + tuple(c for c in source.channels if c not in ch.BASE_CHANNELS)
     info = RunInfo(config, timeline, seed, source.describe(), chans, dict(meta or {}))
     started: list[Sink] = []
-    for s in all_sinks:
-        s.start(info)
-        started.append(s)
+    try:
+        for s in all_sinks:
+            s.start(info)
+            started.append(s)
+    except BaseException as exc:  # a sink that cannot start: close the ones that did
+        failed = Outcome(0, False, f"error: {type(exc).__name__}: {exc}", score.metrics(), {})
+        for s in reversed(started):
+            try:
+                s.close(failed)
+            except Exception:
+                pass
+        source.close()
+        raise
 
     events = timeline.events()
     n = timeline.n_ticks
     cur = plant.initial_frame()
     nxt = np.zeros_like(cur)
-    tick = plant.tick
+    b = max(1, int(round(config.timing.block_s * timeline.rate_hz)))
+    rows = np.zeros((b, ch.N_CHANNELS))
+    kernel = tick_rows_impl
+    params = plant.params
     read = source.read
-    on_frame = [s.on_frame for s in all_sinks]
+    on_frame = [s.on_frame for s in all_sinks if _overrides(s, "on_frame")]
+    on_block = [s.on_block for s in all_sinks if _overrides(s, "on_block")]
     late_limit = late_threshold_s if clock.realtime else float("inf")
     dt = timeline.dt
     late = 0
     k = 0
+    done = 0  # ticks completed (kernel and per-tick sinks)
+    delivered = 0  # ticks handed to the bulk listeners
     complete, reason = False, "error"
     pending: BaseException | None = None
     t_begin = time.perf_counter()
@@ -205,29 +244,40 @@ def run(
                 for name, data in ev:
                     for s in all_sinks:
                         s.on_event(k, name, data)
-            tick(k, cur, nxt, read(cur))
+            kernel(k, cur, nxt, read(cur), params, rows)
             for f in on_frame:
                 f(k, cur)
             cur, nxt = nxt, cur
-        k = n
+            done = k + 1
+            if done % b == 0:
+                delivered = done
+                for g in on_block:
+                    g(done - b, rows)
         complete, reason = True, "completed"
     except RunAborted as exc:
         reason = exc.reason
         for s in all_sinks:
-            s.on_event(k, "abort", {"reason": reason})
+            s.on_event(done, "abort", {"reason": reason})
     except KeyboardInterrupt as exc:
         reason = "interrupted"
         pending = exc
         for s in all_sinks:
-            s.on_event(k, "abort", {"reason": reason})
+            s.on_event(done, "abort", {"reason": reason})
     except BaseException as exc:  # a crash still closes every sink (the recorder's footer)
         reason = f"error: {type(exc).__name__}: {exc}"
         pending = exc
+    if done > delivered:  # the last, short block
+        for g in on_block:
+            try:
+                g(delivered, rows[: done - delivered])
+            except BaseException as exc:
+                if pending is None:
+                    pending = exc
     elapsed = time.perf_counter() - t_begin
     timing = {**clock.stats(), "late_ticks": late, "elapsed_s": elapsed}
     for s in started:
         timing.update(s.stats())
-    outcome = Outcome(k, complete, reason, score.metrics(), timing)
+    outcome = Outcome(done, complete, reason, score.metrics(), timing)
     try:
         source.close()
     finally:

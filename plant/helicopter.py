@@ -80,6 +80,19 @@ def tick_impl(k: int, cur: np.ndarray, nxt: np.ndarray, stick: float, p: np.ndar
     tick_core(k, cur, nxt, stick, p, i1, i2, f_d1)
 
 
+@njit
+def tick_rows_impl(
+    k: int, cur: np.ndarray, nxt: np.ndarray, stick: float, p: np.ndarray, rows: np.ndarray
+) -> None:
+    """``tick_impl``, then frame k (now complete) copied into ``rows[k % len(rows)]``: the
+    loop's block of recent frames, so bulk listeners (recorder, score keeper) cost nothing
+    per tick in Python."""
+    tick_impl(k, cur, nxt, stick, p)
+    i = k % rows.shape[0]
+    for j in range(cur.shape[0]):
+        rows[i, j] = cur[j]
+
+
 @njit(inline="always")
 def disturbance_table(p: np.ndarray, n: int) -> np.ndarray:
     """The disturbance terms of ``tick_impl`` for ticks 0..n-1, as rows (I1, I2, f_d at the
@@ -149,3 +162,8 @@ class Plant:
 
     def tick(self, k: int, cur: np.ndarray, nxt: np.ndarray, stick: float) -> None:
         tick_impl(k, cur, nxt, stick, self.params)
+
+    def tick_rows(
+        self, k: int, cur: np.ndarray, nxt: np.ndarray, stick: float, rows: np.ndarray
+    ) -> None:
+        tick_rows_impl(k, cur, nxt, stick, self.params, rows)

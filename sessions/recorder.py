@@ -1,11 +1,12 @@
 """The recorder sink: every tick of a run goes to a ``.lrrun`` file that survives crashes.
 
-The tick only appends the frame's bytes to a list; every ``block_s`` (0.5 s) of run the rows
-go as one block to a bounded pending queue. A writer thread wakes every ``poll_s`` (0.1 s),
-encodes and writes whatever is pending and then fsyncs once (group commit): a real-time run
-is on disk within 0.5 s + 0.1 s + one fsync of its ticks, and a fast headless run is neither
-woken per block nor made to pay an fsync per block. The footer is written on every ending the loop
-sees (normal, abort, Ctrl-C, exception); a kill -9 leaves a torn file that the reader keeps.
+The recorder listens to the loop's frame blocks (``timing.block_s``, 0.5 s): it costs nothing
+per tick. Each block is copied to a bounded pending queue; a writer thread wakes every
+``poll_s`` (0.1 s), encodes and writes whatever is pending and then fsyncs once (group
+commit): a real-time run is on disk within 0.5 s + 0.1 s + one fsync of its ticks, and a fast
+headless run is neither woken per block nor made to pay an fsync per block. The footer is
+written on every ending the loop sees (normal, abort, Ctrl-C, exception); a kill -9 leaves a
+torn file that the reader keeps.
 """
 
 from __future__ import annotations
@@ -37,7 +38,6 @@ class Recorder(SinkBase):
         path: str | Path,
         meta: dict | None = None,
         *,
-        block_s: float = 0.5,
         queue_blocks: int = 256,
         poll_s: float = 0.1,
     ) -> None:
@@ -45,9 +45,6 @@ class Recorder(SinkBase):
         self.meta = dict(meta or {})
         if self.path.exists():
             raise UsageError(f"{self.path}: already exists; a recording is never overwritten")
-        if not 0.0 < block_s <= 1.0:
-            raise ValueError("block_s must be within (0, 1] s: a block is written every second")
-        self.block_s = block_s
         self.poll_s = poll_s
         self._limit = queue_blocks
         self._pending: collections.deque = collections.deque()
@@ -56,11 +53,7 @@ class Recorder(SinkBase):
         self._stopping = False
         self._thread: threading.Thread | None = None
         self._file = None
-        self._rows: list[bytes] = []
-        self._append = self._rows.append
-        self._block_ticks = 1
         self._cols: list[tuple[str, int]] = []
-        self._tick0 = 0
         self._index = 0
         self._error: BaseException | None = None
         # writer statistics
@@ -93,10 +86,6 @@ class Recorder(SinkBase):
         self.bytes_written = f.tell()
         self._cols = [(name, ch.INDEX[name]) for name in run.channels]
         self._col_index = np.array([i for _, i in self._cols])
-        self._block_ticks = max(1, int(round(self.block_s * run.timeline.rate_hz)))
-        self._rows = []
-        self._append = self._rows.append
-        self._tick0 = 0
         self._index = 0
         self._thread = threading.Thread(target=self._writer, name="lrsim-recorder", daemon=True)
         self._thread.start()
@@ -106,12 +95,11 @@ class Recorder(SinkBase):
         rec["kind"], rec["tick"], rec["name"] = "event", int(k), name
         self._put(rec)
 
-    def on_frame(self, k: int, frame: np.ndarray) -> None:
-        self._append(frame.tobytes())
-        if len(self._rows) >= self._block_ticks:
-            self._push_block()
-            if self._error is not None:
-                raise RunAborted(f"recording to {self.path} failed: {self._error}")
+    def on_block(self, k0: int, rows: np.ndarray) -> None:
+        if self._error is not None:
+            raise RunAborted(f"recording to {self.path} failed: {self._error}")
+        self._put(("block", self._index, k0, rows[:, self._col_index].T.copy()))
+        self._index += 1
 
     def stats(self) -> dict:
         return {
@@ -131,8 +119,6 @@ class Recorder(SinkBase):
 
     def _close(self, outcome: Outcome) -> None:
         try:
-            if self._rows:
-                self._push_block()
             footer = {
                 "kind": "footer",
                 "ticks": int(outcome.ticks),
@@ -153,14 +139,6 @@ class Recorder(SinkBase):
             raise UsageError(f"{self.path}: recording failed: {self._error}")
 
     # ------------------------------------------------------------------ internals
-    def _push_block(self) -> None:
-        rows, k0 = self._rows, self._tick0
-        self._rows = []
-        self._append = self._rows.append
-        self._tick0 = k0 + len(rows)
-        self._put(("block", self._index, k0, rows))
-        self._index += 1
-
     def _put(self, item: object) -> None:
         """Hand an item to the writer without waking it (it polls every ``poll_s``), so a
         fast headless run is not slowed by thread switches. Bounded: if the writer is
@@ -178,9 +156,8 @@ class Recorder(SinkBase):
 
     def _encode(self, item: object) -> bytes:
         if isinstance(item, tuple):
-            _, index, k0, rows = item
-            arr = np.frombuffer(b"".join(rows), dtype=np.float64).reshape(len(rows), -1)
-            by_channel = np.ascontiguousarray(arr[:, self._col_index].T, dtype="<f8")
+            _, index, k0, by_channel = item
+            by_channel = np.ascontiguousarray(by_channel, dtype="<f8")
             cols = {name: by_channel[j] for j, (name, _) in enumerate(self._cols)}
             return packb(block_record(index, k0, cols))
         return packb(item)  # an event or the footer

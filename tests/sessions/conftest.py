@@ -18,9 +18,10 @@ def record_model_run(
     block_s: float = 0.5, model: str | None = None,
 ):
     """Fly a model-pilot run through the loop with a Recorder; return the outcome."""
+    cfg = cfg.replace(**{"timing.block_s": block_s})
     return run(
         cfg, SimClock(cfg.timing.rate_hz), ModelPilot(cfg, model=model),
-        [Recorder(path, meta, block_s=block_s)], seed=seed, duration_s=duration_s,
+        [Recorder(path, meta)], seed=seed, duration_s=duration_s,
     )
 
 

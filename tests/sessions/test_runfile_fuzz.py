@@ -18,7 +18,8 @@ from sessions.runfile import RunFileError, read_run
 @pytest.fixture(scope="module")
 def small(tmp_path_factory, cfg) -> bytes:
     path = tmp_path_factory.mktemp("fuzz") / "s.lrrun"
-    run(cfg, SimClock(), ModelPilot(cfg), [Recorder(path, block_s=0.1)], duration_s=0.6)
+    c = cfg.replace(**{"timing.block_s": 0.1})
+    run(c, SimClock(), ModelPilot(c), [Recorder(path)], duration_s=0.6)
     return path.read_bytes()
 
 

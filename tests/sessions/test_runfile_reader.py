@@ -73,7 +73,8 @@ def test_torn_at_every_byte(tmp_path, cfg):
     """Cut a small file at every byte: every whole block before the cut is kept, the result
     is incomplete with a note, and nothing crashes."""
     path = tmp_path / "small.lrrun"
-    run(cfg, SimClock(), ModelPilot(cfg), [Recorder(path, block_s=0.05)], duration_s=0.2)
+    c = cfg.replace(**{"timing.block_s": 0.05})
+    run(c, SimClock(), ModelPilot(c), [Recorder(path)], duration_s=0.2)
     raw = path.read_bytes()
     full = read_run(path)
     assert full.complete and full.n_ticks == 20
@@ -106,7 +107,7 @@ def test_torn_at_every_byte(tmp_path, cfg):
 
 def test_damage_in_the_middle_is_reported_with_its_offset(tmp_path, cfg):
     path = tmp_path / "r.lrrun"
-    run(cfg, SimClock(), ModelPilot(cfg), [Recorder(path, block_s=0.5)], duration_s=3.0)
+    run(cfg, SimClock(), ModelPilot(cfg), [Recorder(path)], duration_s=3.0)
     raw = bytearray(path.read_bytes())
     up = msgpack.Unpacker(raw=False)
     up.feed(bytes(raw))
