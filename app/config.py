@@ -389,7 +389,21 @@ def dump_yaml(cfg: Config) -> str:
     return yaml.safe_dump(to_dict(cfg), sort_keys=False, default_flow_style=None)
 
 
+# The same machinery for other YAML files of the project (protocols, session sidecars): values
+# that keep their file and line, and frozen dataclasses built from them with the same checks.
+Located = _Loc
+parse_located = _parse_yaml
+build_dataclass = _build
+locate = _locate
+where = _where
+
+
 __all__ = [
+    "Located",
+    "parse_located",
+    "build_dataclass",
+    "locate",
+    "where",
     "Config",
     "ConfigError",
     "load_config",

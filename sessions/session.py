@@ -96,8 +96,9 @@ class Protocol:
 
 def _protocol_from_loc(loc: Any) -> Protocol:
     # The config machinery (file:line errors, unknown keys, ranges, choices) applied to the
-    # protocol's own dataclasses; see the report for making these two helpers public.
-    from app.config import _build, _where
+    # protocol's own dataclasses.
+    from app.config import build_dataclass as _build
+    from app.config import where as _where
 
     proto: Protocol = _build(Protocol, loc, "")
     top = loc.value
@@ -123,7 +124,8 @@ def _protocol_from_loc(loc: Any) -> Protocol:
 def load_protocol(path: str | Path | None = None) -> Protocol:
     """The protocol YAML at ``path`` (defaults for anything it leaves out), validated with
     file:line errors; None gives the default protocol."""
-    from app.config import _Loc, _parse_yaml
+    from app.config import Located as _Loc
+    from app.config import parse_located as _parse_yaml
 
     if path is None:
         return Protocol()
@@ -140,7 +142,7 @@ def load_protocol(path: str | Path | None = None) -> Protocol:
 
 
 def protocol_from_dict(tree: dict, file: str = "session.yaml protocol") -> Protocol:
-    from app.config import _locate
+    from app.config import locate as _locate
 
     return _protocol_from_loc(_locate(tree, file))
 
