@@ -152,9 +152,87 @@ class Display:
 
 @dataclass(frozen=True)
 class Motion:
+    """The simulator's side of the motion stream (SPEC §10, docs/MOTION.md)."""
+
     roll_gain: float = field(default=0.5, metadata=_rng())
     lateral_gain: float = field(default=0.06, metadata=_rng())
     lateral_center_m: float = field(default=60.96, metadata=_rng())
+    endpoint: str = "tcp://127.0.0.1:5556"  # the bridge's SUB socket (the publisher connects)
+    send_hwm: int = field(default=4, metadata=_rng(1, 1000))
+    connect_wait_s: float = field(default=1.0, metadata=_rng(0.0, 60.0))
+    curve_secret_key: str = ""  # this simulator's key pair file (*.key_secret); "" = no CURVE
+    curve_server_key: str = ""  # the bridge's public key file (server.key)
+
+
+@dataclass(frozen=True)
+class AxisLimits:
+    """One platform axis: |position| (rad or m), |velocity| (/s), |acceleration| (/s^2)."""
+
+    position: float = field(default=1.0, metadata=_pos())
+    velocity: float = field(default=1.0, metadata=_pos())
+    acceleration: float = field(default=1.0, metadata=_pos())
+
+
+@dataclass(frozen=True)
+class MonitorLimits:
+    """The outer monitor of one axis (wider than AxisLimits): tripping it latches FAULT."""
+
+    position: float = field(default=1.0, metadata=_pos())
+    velocity: float = field(default=1.0, metadata=_pos())
+    acceleration: float = field(default=1.0, metadata=_pos())
+    following_error: float = field(default=1.0, metadata=_pos())
+
+
+@dataclass(frozen=True)
+class BridgeMonitor:
+    roll: MonitorLimits = field(
+        default_factory=lambda: MonitorLimits(0.7, 1.3, 6.0, 0.15)
+    )
+    lateral: MonitorLimits = field(
+        default_factory=lambda: MonitorLimits(4.65, 1.8, 2.5, 0.3)
+    )
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """Plausible message values: anything outside is junk and rejected (not clamped)."""
+
+    roll: float = field(default=1.0, metadata=_pos())
+    lateral: float = field(default=10.0, metadata=_pos())
+    roll_rate: float = field(default=10.0, metadata=_pos())
+    lateral_vel: float = field(default=20.0, metadata=_pos())
+    lateral_acc: float = field(default=50.0, metadata=_pos())
+
+
+@dataclass(frozen=True)
+class Bridge:
+    """``lrsim bridge``: the safety process between the stream and the platform."""
+
+    endpoint: str = "tcp://127.0.0.1:5556"  # SUB socket the bridge binds
+    control: str = "tcp://127.0.0.1:5557"  # REP control socket (loopback only)
+    rate_hz: float = field(default=200.0, metadata=_rng(10.0, 2000.0))
+    engage_messages: int = field(default=10, metadata=_rng(1, 100000))
+    stale_ms: float = field(default=100.0, metadata=_rng(1.0, 10000.0))
+    max_age_ms: float = field(default=50.0, metadata=_rng(0.0, 10000.0))  # 0: no age check
+    max_message_bytes: int = field(default=512, metadata=_rng(64, 65536))
+    invalid_limit: int = field(default=10, metadata=_rng(1, 100000))
+    invalid_window_s: float = field(default=1.0, metadata=_pos())
+    max_messages_per_tick: int = field(default=200, metadata=_rng(1, 100000))
+    engage_velocity_fraction: float = field(default=0.5, metadata=_rng(0.0, 1.0, lo_open=True))
+    extrapolate_ms: float = field(default=20.0, metadata=_rng(0.0, 1000.0))
+    engaged_position_tol: float = field(default=0.002, metadata=_pos())
+    engaged_velocity_tol: float = field(default=0.02, metadata=_pos())
+    parked_position_tol: float = field(default=0.0005, metadata=_pos())
+    parked_velocity_tol: float = field(default=0.005, metadata=_pos())
+    platform: str = field(default="sim", metadata={"choices": ("sim", "udp", "null")})
+    udp_host: str = "127.0.0.1"
+    udp_port: int = field(default=5560, metadata=_rng(1, 65535))
+    sim_omega: float = field(default=40.0, metadata=_pos())  # servo natural frequency, rad/s
+    sim_zeta: float = field(default=0.9, metadata=_pos())
+    roll: AxisLimits = field(default_factory=lambda: AxisLimits(0.6, 1.0, 4.0))
+    lateral: AxisLimits = field(default_factory=lambda: AxisLimits(4.5, 1.5, 2.0))
+    monitor: BridgeMonitor = field(default_factory=BridgeMonitor)
+    envelope: Envelope = field(default_factory=Envelope)
 
 
 @dataclass(frozen=True)
@@ -171,6 +249,7 @@ class Config:
     input: Input = field(default_factory=Input)
     display: Display = field(default_factory=Display)
     motion: Motion = field(default_factory=Motion)
+    bridge: Bridge = field(default_factory=Bridge)
 
     def replace(self, **changes: Any) -> Config:
         """A copy with dotted keys changed, e.g. ``replace(**{"pilot.model": "FB"})``;
@@ -339,6 +418,15 @@ def _check_consistency(obj: Any, loc: _Loc, prefix: str) -> None:
             raise ConfigError(
                 f"{where}: {prefix}: harmonics, amplitudes and phases_rad must have equal length"
             )
+    if isinstance(obj, Bridge):
+        for axis in ("roll", "lateral"):
+            lim, mon = getattr(obj, axis), getattr(obj.monitor, axis)
+            for q in ("position", "velocity", "acceleration"):
+                if getattr(mon, q) <= getattr(lim, q):
+                    raise ConfigError(
+                        f"{where}: {prefix}.monitor.{axis}.{q}: {getattr(mon, q)!r} must be "
+                        f"wider than the limit {prefix}.{axis}.{q} = {getattr(lim, q)!r}"
+                    )
     if isinstance(obj, Pilot) and obj.model not in obj.sets:
         raise ConfigError(
             f"{where}: {prefix}.model: {obj.model!r} is not one of {', '.join(obj.sets)}"

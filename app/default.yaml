@@ -72,3 +72,48 @@ motion:                   # SPEC §10
   roll_gain: 0.5
   lateral_gain: 0.06
   lateral_center_m: 60.96 # D / 2: the course is centred on the linear axis
+  endpoint: tcp://127.0.0.1:5556  # the bridge's SUB socket; the simulator's PUB connects to it
+  send_hwm: 4             # messages queued at most; more are dropped (never blocks the tick)
+  connect_wait_s: 1.0     # before the first tick, wait at most this long for the bridge
+  curve_secret_key: ""    # CURVE: this simulator's key pair (DIR/simulator.key_secret), "" = off
+  curve_server_key: ""    # CURVE: the bridge's public key (DIR/server.key)
+
+bridge:                   # lrsim bridge: stream -> limited platform commands (docs/MOTION.md)
+  endpoint: tcp://127.0.0.1:5556  # SUB socket the bridge binds
+  control: tcp://127.0.0.1:5557   # REP control socket: reset, status (loopback only)
+  rate_hz: 200.0          # the bridge's own fixed-rate loop
+  engage_messages: 10     # consecutive valid "run" messages before ENGAGING
+  stale_ms: 100.0         # nothing valid for this long: the stream is stale -> FADING
+  max_age_ms: 50.0        # reject messages older than this (stamp_ns, same host); 0 = off
+  max_message_bytes: 512  # ZMQ_MAXMSGSIZE: a bigger message drops its connection
+  invalid_limit: 10       # this many rejected messages ...
+  invalid_window_s: 1.0   # ... within this window -> FADING
+  max_messages_per_tick: 200  # drain at most this many per tick (a flood cannot stall the loop)
+  engage_velocity_fraction: 0.5  # ENGAGING moves at most at this fraction of the velocity limits
+  extrapolate_ms: 20.0    # between messages, extrapolate the pose with its rate at most this long
+  engaged_position_tol: 0.002  # ENGAGING -> TRACKING once within this (rad, m) ...
+  engaged_velocity_tol: 0.02   # ... and this (rad/s, m/s) of the command
+  parked_position_tol: 0.0005  # FADING -> PARKED once within this of neutral ...
+  parked_velocity_tol: 0.005   # ... and this slow
+  platform: sim           # sim (simulated servo platform), udp (datagrams), null
+  udp_host: 127.0.0.1     # udp: the platform controller's address
+  udp_port: 5560
+  sim_omega: 40.0         # sim: servo natural frequency per axis, rad/s
+  sim_zeta: 0.9           # sim: servo damping ratio
+  roll:                   # roll joint nearest the cabin: cue 0.5 phi peaks near 0.3 rad
+    position: 0.6         # rad (34 deg): twice the cue's peak, far inside the joint's travel
+    velocity: 1.0         # rad/s: the cue's peak rate is ~0.7 rad/s (stick at its stop)
+    acceleration: 4.0     # rad/s^2
+  lateral:                # 9.6 m linear axis: +-4.8 m of travel; the course spans +-3.66 m
+    position: 4.5         # m: leaves 0.3 m of each end for the monitor and overtravel
+    velocity: 1.5         # m/s: the cue's peak is 0.06 * 17.8 = 1.07 m/s
+    acceleration: 2.0     # m/s^2: the cue's peak is ~0.06 * 9.81 * 0.6 = 0.35 m/s^2
+  monitor:                # outer limits (wider): any excess latches FAULT until reset
+    roll: {position: 0.7, velocity: 1.3, acceleration: 6.0, following_error: 0.15}
+    lateral: {position: 4.65, velocity: 1.8, acceleration: 2.5, following_error: 0.3}
+  envelope:               # plausible message values; outside them a message is junk (rejected)
+    roll: 1.0             # rad
+    lateral: 10.0         # m
+    roll_rate: 10.0       # rad/s
+    lateral_vel: 20.0     # m/s
+    lateral_acc: 50.0     # m/s^2

@@ -30,6 +30,15 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--duration", type=float, default=None, metavar="S", help="run length (default 60)"
     )
+    p.add_argument(
+        "--motion",
+        nargs="?",
+        const="",
+        default=None,
+        metavar="ENDPOINT",
+        help="stream motion cues to a bridge (default endpoint: motion.endpoint of the config, "
+        "tcp://127.0.0.1:5556); see docs/MOTION.md",
+    )
     add_config_arg(p)
     p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
     p.set_defaults(func=main)
@@ -56,6 +65,10 @@ def main(args: argparse.Namespace) -> int:
     )
     source = ModelPilot(cfg)
     sinks: list = []
+    if args.motion is not None:
+        from io_devices.motion import MotionPublisher
+
+        sinks.append(MotionPublisher(args.motion or None, cfg))
     outcome = run(cfg, SimClock(cfg.timing.rate_hz), source, sinks, seed=args.seed)
     summary = {
         "pilot": source.model,

@@ -1,0 +1,419 @@
+"""``lrsim bridge``: the long-running process between the motion stream and the platform.
+
+Its own fixed-rate loop (``bridge.rate_hz``) acts whether or not anything arrives: every tick
+it drains the SUB socket (at most ``max_messages_per_tick``), validates each message
+(io_devices/motion_protocol.py), steps the pure state machine and limiter
+(io_devices/bridge_core.py), commands the platform back-end (io_devices/platforms.py), answers
+the control socket and writes one JSON line to the log. The pure logic is tested with a
+simulated clock; this file is the I/O around it.
+
+CONFLATE is not used on the SUB socket: the bridge drains every queued message and acts on the
+newest valid one, so every piece of junk is seen, validated and counted (a conflating socket
+would hide it), and several connections (an old and a restarted simulator) queue fairly.
+"""
+
+from __future__ import annotations
+
+import ipaddress
+import json
+import os
+import select
+import shutil
+import signal
+import sys
+import time
+from pathlib import Path
+from typing import IO, Any
+
+from app.errors import UsageError
+from io_devices.bridge_core import AXES, BridgeCore, CoreSettings, TickOut
+from io_devices.motion_protocol import Envelope, Message, StreamValidator
+from io_devices.platforms import DATAGRAM, make_platform
+
+SERVER = "server"
+
+
+def endpoint_is_local(endpoint: str) -> bool:
+    """True for ipc://, inproc:// and tcp:// on a loopback address or the lo interface."""
+    if endpoint.startswith(("ipc://", "inproc://")):
+        return True
+    if not endpoint.startswith("tcp://"):
+        return False
+    rest = endpoint[len("tcp://"):]
+    host = rest.rsplit(":", 1)[0] if ":" in rest else rest
+    host = host.strip("[]")
+    if host in ("localhost", "lo"):
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
+
+
+def make_keys(directory: str, client: str = "simulator") -> dict[str, str]:
+    """CURVE key pairs for ``--curve DIR``: the bridge's (server.key, server.key_secret, made
+    once), one client pair NAME.key / NAME.key_secret, and the client's public key copied into
+    DIR/allowed/ (the allow-list). Existing keys are never overwritten."""
+    import zmq.auth
+
+    d = Path(directory)
+    if not client.replace("-", "").replace("_", "").isalnum():
+        raise UsageError(f"--client {client!r}: use letters, digits, - and _ only")
+    if client == SERVER:
+        raise UsageError("--client server: that name is the bridge's own key")
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        allowed = d / "allowed"
+        allowed.mkdir(exist_ok=True)
+        made = {}
+        for name in (SERVER, client):
+            if not (d / f"{name}.key_secret").exists():
+                zmq.auth.create_certificates(d, name)
+            made[name] = str(d / f"{name}.key_secret")
+        shutil.copyfile(d / f"{client}.key", allowed / f"{client}.key")
+        os.chmod(d / f"{client}.key_secret", 0o600)
+        os.chmod(d / f"{SERVER}.key_secret", 0o600)
+    except OSError as exc:
+        raise UsageError(f"{directory}: cannot write keys: {exc}") from None
+    return {
+        "server_secret": made[SERVER],
+        "server_public": str(d / f"{SERVER}.key"),
+        "client_secret": made[client],
+        "client_public": str(d / f"{client}.key"),
+        "allowed": str(allowed),
+    }
+
+
+def limits_dict(b) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for axis in AXES:
+        lim = getattr(b, axis)
+        out[axis] = {
+            "position": lim.position,
+            "velocity": lim.velocity,
+            "acceleration": lim.acceleration,
+        }
+    return out
+
+
+class BridgeProcess:
+    """Sockets, platform, log and signals around ``BridgeCore``; ``run`` until parked after a
+    stop request (SIGINT, SIGTERM or the control command ``stop``)."""
+
+    def __init__(
+        self,
+        b,
+        *,
+        curve_dir: str | None = None,
+        insecure: bool = False,
+        log_path: str | None = None,
+        max_seconds: float | None = None,
+        err: IO[str] = sys.stderr,
+    ) -> None:
+        import zmq
+
+        self.b = b
+        self.err = err
+        self.max_seconds = max_seconds
+        if not endpoint_is_local(b.control):
+            raise UsageError(f"bridge.control {b.control}: the control socket must be loopback")
+        if not endpoint_is_local(b.endpoint) and not curve_dir and not insecure:
+            raise UsageError(
+                f"bridge.endpoint {b.endpoint}: not a loopback address; refusing to take "
+                "motion commands from the network without --curve DIR (or --insecure)"
+            )
+        self.settings = CoreSettings.from_config(b)
+        self.core = BridgeCore(self.settings)
+        self.validator = StreamValidator(
+            Envelope.from_config(b.envelope),
+            max_bytes=b.max_message_bytes,
+            stale_ns=int(b.stale_ms * 1e6),
+            max_age_ns=int(b.max_age_ms * 1e6),
+        )
+        self.ctx = zmq.Context()
+        self.auth = None
+        self.curve = False
+        self._log: IO[str] | None = None
+        self.platform = None
+        try:
+            self._open_sockets(zmq, curve_dir)
+            self.platform = make_platform(b, self.settings.dt)
+            if log_path:
+                try:
+                    self._log = open(log_path, "w", encoding="utf-8")  # noqa: SIM115
+                except OSError as exc:
+                    raise UsageError(f"--log {log_path}: {exc}") from None
+        except BaseException:
+            self._teardown()
+            raise
+        self.counts = {"received": 0, "auth_failures": 0, "disconnects": 0, "accepted": 0}
+        self.overruns = 0
+
+    def _open_sockets(self, zmq, curve_dir: str | None) -> None:
+        b = self.b
+        sub = self.ctx.socket(zmq.SUB)
+        sub.setsockopt(zmq.LINGER, 0)
+        sub.setsockopt(zmq.MAXMSGSIZE, b.max_message_bytes)
+        sub.setsockopt(zmq.RCVHWM, 1000)
+        sub.setsockopt(zmq.SUBSCRIBE, b"")
+        if curve_dir:
+            self._setup_curve(zmq, sub, curve_dir)
+        self.mon = sub.get_monitor_socket(
+            zmq.EVENT_ACCEPTED
+            | zmq.EVENT_DISCONNECTED
+            | zmq.EVENT_HANDSHAKE_FAILED_AUTH
+            | zmq.EVENT_HANDSHAKE_FAILED_PROTOCOL
+            | zmq.EVENT_HANDSHAKE_FAILED_NO_DETAIL
+        )
+        self.sub = sub
+        ctl = self.ctx.socket(zmq.REP)
+        ctl.setsockopt(zmq.LINGER, 0)
+        ctl.setsockopt(zmq.MAXMSGSIZE, 256)
+        self.ctl = ctl
+        for sock, ep, what in ((sub, b.endpoint, "bridge.endpoint"), (ctl, b.control,
+                                                                       "bridge.control")):
+            try:
+                sock.bind(ep)
+            except zmq.ZMQError as exc:
+                raise UsageError(f"{what} {ep}: cannot bind: {exc}") from None
+
+    def _setup_curve(self, zmq, sub, curve_dir: str) -> None:
+        import zmq.auth
+        from zmq.auth.thread import ThreadAuthenticator
+
+        d = Path(curve_dir)
+        secret = d / f"{SERVER}.key_secret"
+        allowed = d / "allowed"
+        if not secret.is_file():
+            raise UsageError(f"--curve {curve_dir}: no {secret.name} (make keys: lrsim bridge "
+                             f"keys {curve_dir})")
+        if not allowed.is_dir() or not any(allowed.glob("*.key")):
+            raise UsageError(f"--curve {curve_dir}: no client keys in {allowed}/")
+        try:
+            pub, sec = zmq.auth.load_certificate(secret)
+        except (OSError, ValueError) as exc:
+            raise UsageError(f"--curve {curve_dir}: {secret.name}: {exc}") from None
+        if not sec:
+            raise UsageError(f"--curve {curve_dir}: {secret.name} holds no secret key")
+        self.auth = ThreadAuthenticator(self.ctx)
+        self.auth.start()
+        self.auth.configure_curve(domain="*", location=str(allowed))
+        sub.curve_secretkey = sec
+        sub.curve_publickey = pub
+        sub.curve_server = True
+        self.curve = True
+
+    # --- the loop
+    def header(self) -> dict[str, Any]:
+        from app.config import to_dict
+
+        b = self.b
+        return {
+            "kind": "header",
+            "version": 1,
+            "rate_hz": b.rate_hz,
+            "endpoint": b.endpoint,
+            "control": b.control,
+            "platform": b.platform,
+            "curve": self.curve,
+            "limits": limits_dict(b),
+            "monitor": to_dict(b.monitor),
+            "envelope": to_dict(b.envelope),
+            "bridge": to_dict(b),
+            "datagram": {"format": DATAGRAM.format, "bytes": DATAGRAM.size},
+            "started_unix": time.time(),
+        }
+
+    def say(self, text: str) -> None:
+        print(f"lrsim bridge: {text}", file=self.err, flush=True)
+
+    def run(self) -> int:
+        import zmq
+
+        core = self.core
+        dt = self.settings.dt
+        stopping = {"n": 0}
+
+        def on_signal(signum, frame) -> None:
+            stopping["n"] += 1
+            core.request_stop()
+
+        old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        if self._log:
+            self._write(self.header())
+        self.say(
+            f"listening on {self.b.endpoint} (CURVE {'on' if self.curve else 'off'}), control "
+            f"{self.b.control}, platform {self.b.platform}, {self.b.rate_hz:g} Hz; state PARKED"
+        )
+        stdin_ok = sys.stdin is not None and sys.stdin.isatty()
+        said_stop = False
+        k = 0
+        t0 = time.monotonic()
+        feedback = None
+        code = 0
+        try:
+            while True:
+                deadline = t0 + k * dt
+                now = time.monotonic()
+                if now < deadline:
+                    time.sleep(deadline - now)
+                elif now - deadline > 10 * dt:  # far behind (suspended): resynchronise
+                    self.overruns += 1
+                    t0 = now - k * dt
+                t = k * dt
+                results = self._drain(zmq)
+                self._events(zmq)
+                self._control(zmq)
+                if stdin_ok:
+                    self._stdin()
+                if core.stop_requested and not said_stop:
+                    said_stop = True
+                    self.say(f"t={t:.3f} stop requested: fading to neutral, then exiting")
+                out = core.step(t, results, feedback)
+                self.platform.command(k, time.monotonic_ns(), out)
+                feedback = self.platform.feedback()
+                if out.changed:
+                    self.say(f"t={t:.3f} {out.changed}")
+                if self._log:
+                    self._tick_line(out, time.monotonic() - t0, feedback, k)
+                k += 1
+                if core.done:
+                    break
+                if self.max_seconds is not None and t >= self.max_seconds:
+                    core.request_stop()
+            code = 1 if core.state == "FAULT" else 0
+            self.say(f"t={k * dt:.3f} parked; exiting ({core.state})")
+        finally:
+            for s, h in old.items():
+                signal.signal(s, h)
+            if self._log:
+                self._write({
+                    "kind": "footer",
+                    "ticks": k,
+                    "state": core.state,
+                    "overruns": self.overruns,
+                    **self._counters(),
+                    "reasons": dict(self.validator.reasons),
+                    **(self.platform.stats() if self.platform else {}),
+                })
+            self._teardown()
+        return code
+
+    def _drain(self, zmq) -> list:
+        results = []
+        sub = self.sub
+        check = self.validator.check
+        for _ in range(self.b.max_messages_per_tick):
+            try:
+                data = sub.recv(zmq.NOBLOCK, copy=True)
+            except zmq.Again:
+                break
+            self.counts["received"] += 1
+            r = check(data, time.monotonic_ns())
+            results.append(r)
+        return results
+
+    def _events(self, zmq) -> None:
+        from zmq.utils.monitor import recv_monitor_message
+
+        for _ in range(100):
+            try:
+                ev = recv_monitor_message(self.mon, zmq.NOBLOCK)
+            except zmq.Again:
+                return
+            e = ev["event"]
+            if e == zmq.EVENT_ACCEPTED:
+                self.counts["accepted"] += 1
+            elif e == zmq.EVENT_DISCONNECTED:
+                self.counts["disconnects"] += 1
+            else:
+                self.counts["auth_failures"] += 1
+
+    def _control(self, zmq) -> None:
+        for _ in range(10):
+            try:
+                req = self.ctl.recv(zmq.NOBLOCK)
+            except zmq.Again:
+                return
+            cmd = req.decode("utf-8", "replace").strip().lower()
+            if cmd == "reset":
+                ok, text = self.core.reset()
+                reply = {"ok": ok, "message": text}
+                self.say(f"operator reset: {text}")
+            elif cmd == "status":
+                reply = {"ok": True, "state": self.core.state, "reason": self.core.reason,
+                         "fault": self.core.fault_reason, **self._counters()}
+            elif cmd == "stop":
+                self.core.request_stop()
+                reply = {"ok": True, "message": "fading to neutral, then exiting"}
+            else:
+                reply = {"ok": False, "message": "commands: status, reset, stop"}
+            self.ctl.send(json.dumps(reply).encode())
+
+    def _stdin(self) -> None:
+        try:
+            ready, _, _ = select.select([sys.stdin], [], [], 0)
+        except (OSError, ValueError):
+            return
+        if ready:
+            line = sys.stdin.readline().strip().lower()
+            if line in ("r", "reset"):
+                ok, text = self.core.reset()
+                self.say(f"operator reset: {text}")
+
+    def _counters(self) -> dict[str, Any]:
+        v = self.validator
+        return {
+            **self.counts,
+            "valid": v.accepted,
+            "rejected": v.rejected,
+            "lost": v.lost,
+            "streams": v.streams,
+        }
+
+    def _tick_line(self, out: TickOut, wall: float, feedback, k: int) -> None:
+        line = {
+            "kind": "tick",
+            "k": k,
+            "t": out.t,
+            "wall": wall,
+            "state": out.state,
+            "roll": out.roll,
+            "lateral": out.lateral,
+            "roll_rate": out.roll_rate,
+            "lateral_vel": out.lateral_vel,
+            "roll_acc": out.roll_acc,
+            "lateral_acc": out.lateral_acc,
+            "roll_cmd": out.roll_cmd,
+            "lateral_cmd": out.lateral_cmd,
+            "msg_roll": out.msg_roll,
+            "msg_lateral": out.msg_lateral,
+            "msg_t": out.msg_t,
+            "seq": out.seq,
+            **self._counters(),
+        }
+        if feedback is not None:
+            line["platform_roll"] = feedback["roll"]
+            line["platform_lateral"] = feedback["lateral"]
+        if out.changed:
+            line["event"] = out.changed
+        self._write(line)
+        if k % 20 == 0:
+            self._log.flush()
+
+    def _write(self, obj: dict) -> None:
+        self._log.write(json.dumps(obj, separators=(",", ":"), allow_nan=True) + "\n")
+
+    def _teardown(self) -> None:
+        if self._log:
+            self._log.close()
+            self._log = None
+        if self.platform is not None:
+            self.platform.close()
+        if self.auth is not None:
+            self.auth.stop()
+            self.auth = None
+        self.ctx.destroy(linger=0)
+
+
+__all__ = ["BridgeProcess", "endpoint_is_local", "make_keys", "Message"]
