@@ -78,7 +78,11 @@ def limit_step(
     v_des = target_vel + (mag if e >= 0.0 else -mag)
     room_hi = max(lim.position - p, 0.0)
     room_lo = max(lim.position + p, 0.0)
-    v_des = _clamp(v_des, -math.sqrt(2.0 * a_b * room_lo), math.sqrt(2.0 * a_b * room_hi))
+    v_des = _clamp(
+        v_des,
+        -min(math.sqrt(2.0 * a_b * room_lo), LINEAR_GAIN * room_lo),
+        min(math.sqrt(2.0 * a_b * room_hi), LINEAR_GAIN * room_hi),
+    )
     cap = min(vel_cap, lim.velocity)
     v_des = _clamp(v_des, -cap, cap)
     a = _clamp((v_des - v) / dt, -a_max, a_max)

@@ -97,7 +97,7 @@ def decode(data: bytes, envelope: Envelope, max_bytes: int = 512) -> Message | R
             max_str_len=64,
             max_bin_len=0,
             max_array_len=0,
-            max_map_len=len(KEYS),
+            max_map_len=16,
             max_ext_len=0,
         )
     except Exception as exc:  # msgpack raises many types for junk: all mean "not a message"

@@ -1,0 +1,241 @@
+"""The bridge's pure safety logic with a simulated clock: limiter bounds, state machine paths,
+the latched FAULT and continuity of the published pose through every transition."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from app.config import load_config
+from io_devices.bridge_core import (
+    ENGAGING,
+    FADING,
+    FAULT,
+    PARKED,
+    TRACKING,
+    BridgeCore,
+    CoreSettings,
+    Limits,
+    limit_step,
+)
+from io_devices.motion_protocol import Message, Rejected
+
+
+@pytest.fixture()
+def settings() -> CoreSettings:
+    return CoreSettings.from_config(load_config().bridge)
+
+
+def run_msg(seq: int, roll: float = 0.2, lateral: float = -3.0, mode: str = "run",
+            roll_rate: float = 0.0, lateral_vel: float = 0.0) -> Message:
+    return Message(seq, seq * 0.01, 0, roll, lateral, roll_rate, lateral_vel, 0.0, mode)
+
+
+def drive(core: BridgeCore, t_end: float, msgs_until: float | None, start_seq: int = 0,
+          t0: float = 0.0, **pose):
+    """Step the core at its rate; a run message every 10 ms until ``msgs_until``."""
+    dt = core.s.dt
+    out = []
+    seq = start_seq
+    n0 = int(round(t0 / dt))
+    n1 = int(round(t_end / dt))
+    for k in range(n0, n1):
+        t = k * dt
+        res = []
+        if msgs_until is not None and t < msgs_until and k % 2 == 0:
+            res.append(run_msg(seq, **pose))
+            seq += 1
+        out.append(core.step(t, res, None))
+    return out, seq
+
+
+def check_limits(outs, s: CoreSettings, scale: float = 1.0) -> None:
+    """Every step within position, velocity and acceleration limits; |dv| <= a dt."""
+    for name in ("roll", "lateral"):
+        lim: Limits = getattr(s, name)
+        p = [getattr(o, name) for o in outs]
+        v = [getattr(o, "roll_rate" if name == "roll" else "lateral_vel") for o in outs]
+        for i in range(1, len(p)):
+            assert abs(p[i]) <= lim.position + 1e-12
+            assert abs(v[i]) <= lim.velocity * scale + 1e-12
+            assert abs(v[i] - v[i - 1]) <= lim.acceleration * s.dt + 1e-12
+            # position is the exact integral of the velocity: continuous in both
+            assert p[i] - p[i - 1] == pytest.approx(0.5 * (v[i] + v[i - 1]) * s.dt, abs=1e-12)
+
+
+def test_limiter_moves_rest_to_rest_within_limits_and_stops_on_the_target() -> None:
+    lim = Limits(4.5, 1.5, 2.0)
+    dt = 0.005
+    p = v = 0.0
+    ps, vs = [p], [v]
+    for _ in range(2000):
+        p, v, a = limit_step(p, v, -3.66, 0.0, lim, lim.velocity, dt)
+        assert abs(a) <= lim.acceleration
+        ps.append(p)
+        vs.append(v)
+    assert ps[-1] == pytest.approx(-3.66, abs=1e-9)
+    assert max(abs(x) for x in vs) == pytest.approx(lim.velocity)  # cruises at the limit
+    assert min(ps) >= -3.66 - 1e-9  # never overshoots the target
+    assert all(b <= a + 1e-15 for a, b in zip(ps, ps[1:]))  # monotone
+    # reach time: accelerate at a_max, cruise, brake along the a_max/2 curve
+    k_reach = next(i for i, x in enumerate(ps) if abs(x + 3.66) < 1e-3)
+    bound = 3.66 / 1.5 + 1.5 / 2.0 + 1.5 / 1.0
+    assert k_reach * dt <= bound + 0.1
+
+
+def test_limiter_never_passes_the_position_limit_even_chasing_a_fast_target() -> None:
+    lim = Limits(0.6, 1.0, 4.0)
+    dt = 0.005
+    p, v = 0.0, 0.9
+    for _ in range(1000):
+        p, v, _ = limit_step(p, v, 0.6, 1.0, lim, lim.velocity, dt)  # target at the limit
+        assert p <= 0.6 + 1e-12
+    assert p == pytest.approx(0.6, abs=1e-6) and abs(v) < 1e-3
+
+
+def test_limiter_tracks_a_smooth_command_closely() -> None:
+    lim = Limits(0.6, 1.0, 4.0)
+    dt = 0.005
+    p = v = 0.0
+    err = []
+    for k in range(2000):
+        t = k * dt
+        g, gv = 0.2 * math.sin(2.0 * t), 0.4 * math.cos(2.0 * t)
+        p, v, _ = limit_step(p, v, g, gv, lim, lim.velocity, dt)
+        if t > 1.0:
+            err.append(abs(p - 0.2 * math.sin(2.0 * (t + dt))))
+    assert max(err) < 2e-3
+
+
+def test_engage_track_then_stale_stream_fades_to_parked(settings: CoreSettings) -> None:
+    core = BridgeCore(settings)
+    outs, seq = drive(core, 10.0, msgs_until=6.0)
+    states = [o.state for o in outs]
+    dt = settings.dt
+    # PARKED until the 10th run message (at 90 ms), then ENGAGING
+    k_eng = states.index(ENGAGING)
+    assert k_eng * dt == pytest.approx(0.09, abs=1e-9)
+    assert all(s == PARKED for s in states[:k_eng])
+    assert all(o.roll == 0.0 and o.lateral == 0.0 for o in outs[:k_eng])
+    k_trk = states.index(TRACKING)
+    trk = outs[k_trk + 10]
+    assert trk.roll == pytest.approx(0.2, abs=2e-3)
+    assert trk.lateral == pytest.approx(-3.0, abs=2e-3)
+    # engaging moves at most at half the velocity limits
+    assert max(abs(o.lateral_vel) for o in outs[k_eng:k_trk]) <= 0.5 * 1.5 + 1e-12
+    # the last message at 5.99 s; stale after 100 ms of silence -> FADING, then PARKED
+    k_fade = states.index(FADING)
+    assert k_fade * dt == pytest.approx(5.99 + 0.1 + dt, abs=1.5 * dt)
+    assert outs[k_fade].changed.endswith("stale stream")
+    assert states[-1] == PARKED
+    assert abs(outs[-1].lateral) <= settings.parked_position_tol
+    check_limits(outs, settings)
+
+
+@pytest.mark.parametrize("mode,reason", [("end", "end of stream"), ("hold", "simulator holds")])
+def test_end_or_hold_fade_at_once(settings: CoreSettings, mode: str, reason: str) -> None:
+    core = BridgeCore(settings)
+    outs, seq = drive(core, 6.0, msgs_until=6.0)
+    assert core.state == TRACKING
+    out = core.step(6.0, [run_msg(seq, mode=mode)], None)
+    assert out.state == FADING and out.changed.endswith(reason)
+
+
+def test_repeated_invalid_input_fades_while_single_rejects_do_not(settings: CoreSettings) -> None:
+    core = BridgeCore(settings)
+    outs, seq = drive(core, 6.0, msgs_until=6.0)
+    assert core.state == TRACKING
+    dt = settings.dt
+    k = int(round(6.0 / dt))
+    bad = Rejected("not_finite", "roll = nan")
+    for i in range(9):  # nine rejects within a second: still tracking
+        core.step((k + 2 * i) * dt, [run_msg(seq + i), bad], None)
+    assert core.state == TRACKING
+    out = core.step((k + 20) * dt, [bad], None)
+    assert out.state == FADING and out.changed.endswith("repeated invalid input")
+
+
+def test_stop_request_fades_and_is_done_once_parked(settings: CoreSettings) -> None:
+    core = BridgeCore(settings)
+    outs, seq = drive(core, 4.0, msgs_until=10.0)
+    core.request_stop()
+    more, _ = drive(core, 12.0, msgs_until=12.0, start_seq=seq, t0=4.0)
+    states = [o.state for o in more]
+    assert states[0] == FADING
+    k_park = states.index(PARKED)
+    assert all(s == FADING for s in states[:k_park])
+    assert core.done
+    # run messages keep coming, but a stopping bridge never engages again
+    assert set(states[k_park:]) == {PARKED}
+    check_limits(outs + more, settings)
+
+
+def test_fault_latches_drives_to_neutral_and_resets_only_at_neutral(
+    settings: CoreSettings,
+) -> None:
+    core = BridgeCore(settings)
+    outs, seq = drive(core, 6.0, msgs_until=6.0)
+    assert core.state == TRACKING
+    t = 6.0
+    # the platform reports a pose far from the command: following error trips the monitor
+    out = core.step(t, [run_msg(seq)], {"roll": 0.2, "lateral": -2.0})
+    assert out.state == FAULT and "following error" in core.fault_reason
+    ok, why = core.reset()
+    assert not ok and "neutral" in why
+    seq += 1
+    dt = settings.dt
+    faults = [out]
+    for k in range(1, 1400):  # valid run messages all along: FAULT stays latched
+        faults.append(core.step(t + k * dt, [run_msg(seq + k)] if k % 2 == 0 else [], None))
+    assert {o.state for o in faults} == {FAULT}
+    assert abs(faults[-1].lateral) <= settings.parked_position_tol  # driven to neutral
+    check_limits(outs + faults, settings)
+    ok, why = core.reset()
+    assert ok and core.state == PARKED
+    # after the reset the stream engages again after N fresh run messages
+    more, _ = drive(core, t + 1400 * dt + 0.5, msgs_until=100.0, start_seq=seq + 1400,
+                    t0=t + 1400 * dt)
+    assert ENGAGING in {o.state for o in more}
+
+
+def test_monitor_trips_on_a_nan_measurement(settings: CoreSettings) -> None:
+    core = BridgeCore(settings)
+    out = core.step(0.0, [], {"roll": float("nan"), "lateral": 0.0})
+    assert out.state == FAULT
+
+
+def test_commands_beyond_the_limits_are_clamped(settings: CoreSettings) -> None:
+    core = BridgeCore(settings)
+    outs, _ = drive(core, 6.0, msgs_until=6.0, roll=0.95, lateral=9.0)  # inside the envelope
+    assert max(o.roll_cmd for o in outs) == settings.roll.position
+    assert max(o.lateral_cmd for o in outs) == settings.lateral.position
+    assert outs[-1].roll == pytest.approx(settings.roll.position, abs=1e-6)
+    check_limits(outs, settings)
+
+
+def test_pose_is_continuous_through_every_transition(settings: CoreSettings) -> None:
+    """ENGAGING interrupted half-way by an end, re-engage, track a moving command, stop."""
+    core = BridgeCore(settings)
+    outs, seq = drive(core, 1.0, msgs_until=1.0)
+    assert core.state == ENGAGING
+    outs.append(core.step(1.0, [run_msg(seq, mode="end")], None))
+    more, seq = drive(core, 7.0, msgs_until=None, t0=1.0 + settings.dt)
+    outs += more
+    assert core.state == PARKED
+    dt = settings.dt
+    k0 = int(round(7.0 / dt))
+    for k in range(k0, k0 + 2800):
+        t = k * dt
+        res = []
+        if k % 2 == 0:
+            seq += 1
+            res = [Message(seq, t, 0, 0.3 * math.sin(t), -3.0 + math.sin(0.5 * t),
+                           0.3 * math.cos(t), 0.5 * math.cos(0.5 * t), 0.0, "run")]
+        outs.append(core.step(t, res, None))
+        if k == k0 + 2000:
+            core.request_stop()
+    states = [o.state for o in outs]
+    for s in (ENGAGING, TRACKING, FADING, PARKED):
+        assert s in states
+    check_limits(outs, settings)

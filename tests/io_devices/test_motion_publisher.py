@@ -1,0 +1,96 @@
+"""MotionPublisher in the real loop, received by a real SUB socket over loopback TCP: the
+message sequence, the cue formulas of SPEC §10 against the batch kernel, and the analytic
+roll rate."""
+
+from __future__ import annotations
+
+import socket
+
+import msgpack
+import numpy as np
+import pytest
+import zmq
+
+from app.clock import SimClock
+from app.loop import run
+from io_devices.motion import MotionPublisher, disturbance_rate, disturbance_rate_terms
+from io_devices.motion_protocol import Envelope, Message, decode
+from pilot_models.batch import simulate
+from pilot_models.model_pilot import ModelPilot
+from plant import channels as ch
+from plant.task import disturbance
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_disturbance_rate_is_the_derivative_of_the_disturbance(cfg) -> None:
+    terms = disturbance_rate_terms(cfg)
+    t = np.linspace(0.0, 60.0, 301)
+    h = 1e-5
+    numeric = (disturbance(t + h, cfg) - disturbance(t - h, cfg)) / (2 * h)
+    exact = np.array([disturbance_rate(x, terms) for x in t])
+    assert np.max(np.abs(exact - numeric)) < 1e-7
+    assert np.max(np.abs(exact)) > 0.1  # rad/s: not trivially zero
+
+
+def test_stream_of_a_run_matches_the_frames(cfg) -> None:
+    cfg = cfg.replace(**{"motion.send_hwm": 1000})
+    port = free_port()
+    ctx = zmq.Context()
+    sub = ctx.socket(zmq.SUB)
+    sub.setsockopt(zmq.SUBSCRIBE, b"")
+    sub.setsockopt(zmq.LINGER, 0)
+    sub.bind(f"tcp://127.0.0.1:{port}")
+    try:
+        pub = MotionPublisher(f"tcp://127.0.0.1:{port}", cfg)
+        out = run(cfg, SimClock(100.0), ModelPilot(cfg), [pub], seed=3, duration_s=0.5)
+        # the run's stats are taken before the sinks close, i.e. before the "end" message
+        assert out.timing["motion_sent"] == 51 and out.timing["motion_dropped"] == 0
+        assert pub.sent == 52
+        assert out.timing["motion_connected"] is True
+        msgs = []
+        while sub.poll(500):
+            msgs.append(sub.recv())
+            if len(msgs) == 52:
+                break
+    finally:
+        ctx.destroy(linger=0)
+    decoded = [decode(m, Envelope()) for m in msgs]
+    assert all(isinstance(m, Message) for m in decoded)
+    assert [m.mode for m in decoded] == ["hold"] + ["run"] * 50 + ["end"]
+    assert [m.seq for m in decoded] == list(range(52))
+    assert all(len(m) < 256 for m in msgs)  # far below the bridge's size limit
+    assert set(msgpack.unpackb(msgs[1])) == {
+        "v", "seq", "t", "stamp_ns", "roll", "lateral", "roll_rate", "lateral_vel",
+        "lateral_acc", "mode",
+    }
+    stamps = [m.stamp_ns for m in decoded]
+    assert all(b >= a for a, b in zip(stamps, stamps[1:]))
+    fr = simulate(cfg, seed=3, duration_s=0.5)
+    terms = disturbance_rate_terms(cfg)
+    runs = decoded[1:-1]
+    for k, m in enumerate(runs):
+        assert m.t == pytest.approx(k * 0.01, abs=1e-12)
+        assert m.roll == pytest.approx(0.5 * fr[k, ch.PHI], abs=1e-12)
+        assert m.lateral == pytest.approx(0.06 * (fr[k, ch.Y] - 121.92 / 2), abs=1e-12)
+        assert m.lateral_vel == pytest.approx(0.06 * fr[k, ch.Y_DOT], abs=1e-12)
+        assert m.lateral_acc == pytest.approx(0.06 * 9.81 * fr[k, ch.PHI], abs=1e-12)
+        rate = 0.5 * (1.2 * fr[k, ch.U] + disturbance_rate(k * 0.01, terms))
+        assert m.roll_rate == pytest.approx(rate, abs=1e-12)
+    # the rate is the tick's slope: phi_u is a ramp over the held u, f_d is smooth
+    slope = np.diff([m.roll for m in runs]) / 0.01
+    assert np.max(np.abs(slope - [m.roll_rate for m in runs[:-1]])) < 0.01
+
+
+def test_publishing_without_a_bridge_never_blocks_the_run(cfg) -> None:
+    cfg = cfg.replace(**{"motion.connect_wait_s": 0.05})
+    pub = MotionPublisher(f"tcp://127.0.0.1:{free_port()}", cfg)  # nobody listens
+    out = run(cfg, SimClock(100.0), ModelPilot(cfg), [pub], seed=0, duration_s=2.0)
+    assert out.complete and out.ticks == 200
+    assert out.timing["motion_connected"] is False
+    assert out.timing["motion_sent"] + out.timing["motion_dropped"] == 201  # hold + 200 runs
+    assert pub.sent + pub.dropped == 202  # and the end
