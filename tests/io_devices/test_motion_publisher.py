@@ -5,6 +5,8 @@ roll rate."""
 from __future__ import annotations
 
 import socket
+import threading
+import time
 
 import msgpack
 import numpy as np
@@ -45,6 +47,19 @@ def test_stream_of_a_run_matches_the_frames(cfg) -> None:
     sub.setsockopt(zmq.SUBSCRIBE, b"")
     sub.setsockopt(zmq.LINGER, 0)
     sub.bind(f"tcp://127.0.0.1:{port}")
+    msgs: list[bytes] = []
+    # a receiving thread, like the bridge's loop: a SUB socket attaches a new connection (and
+    # sends its subscription) only while its owner calls into it
+    done = threading.Event()
+
+    def receive() -> None:
+        deadline = time.monotonic() + 10.0
+        while not done.is_set() and time.monotonic() < deadline and len(msgs) < 52:
+            if sub.poll(5):
+                msgs.append(sub.recv())
+
+    th = threading.Thread(target=receive)
+    th.start()
     try:
         pub = MotionPublisher(f"tcp://127.0.0.1:{port}", cfg)
         out = run(cfg, SimClock(100.0), ModelPilot(cfg), [pub], seed=3, duration_s=0.5)
@@ -52,12 +67,10 @@ def test_stream_of_a_run_matches_the_frames(cfg) -> None:
         assert out.timing["motion_sent"] == 51 and out.timing["motion_dropped"] == 0
         assert pub.sent == 52
         assert out.timing["motion_connected"] is True
-        msgs = []
-        while sub.poll(500):
-            msgs.append(sub.recv())
-            if len(msgs) == 52:
-                break
+        th.join(10.0)
     finally:
+        done.set()
+        th.join(10.0)
         ctx.destroy(linger=0)
     decoded = [decode(m, Envelope()) for m in msgs]
     assert all(isinstance(m, Message) for m in decoded)
