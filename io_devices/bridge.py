@@ -148,6 +148,7 @@ class BridgeProcess:
             raise
         self.counts = {"received": 0, "auth_failures": 0, "disconnects": 0, "accepted": 0}
         self.overruns = 0
+        self.k = 0
 
     def _open_sockets(self, zmq, curve_dir: str | None) -> None:
         b = self.b
@@ -261,6 +262,7 @@ class BridgeProcess:
                     self.overruns += 1
                     t0 = now - k * dt
                 t = k * dt
+                self.k = k
                 results = self._drain(zmq)
                 self._events(zmq)
                 self._control(zmq)
@@ -341,8 +343,9 @@ class BridgeProcess:
                 reply = {"ok": ok, "message": text}
                 self.say(f"operator reset: {text}")
             elif cmd == "status":
-                reply = {"ok": True, "state": self.core.state, "reason": self.core.reason,
-                         "fault": self.core.fault_reason, **self._counters()}
+                reply = {"ok": True, "tick": self.k, "state": self.core.state,
+                         "reason": self.core.reason, "fault": self.core.fault_reason,
+                         **self._counters()}
             elif cmd == "stop":
                 self.core.request_stop()
                 reply = {"ok": True, "message": "fading to neutral, then exiting"}

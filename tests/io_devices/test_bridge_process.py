@@ -1,0 +1,440 @@
+"""The real bridge process (``lrsim bridge``) over loopback TCP with real simulator processes:
+tracking, a stream that stops, a simulator restart, SIGTERM, junk, the UDP back-end and CURVE.
+All traffic stays on 127.0.0.1; every subprocess is killed in ``finally``."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import msgpack
+import pytest
+import zmq
+import zmq.auth
+
+from app.cli import main as cli_main
+from app.config import load_config
+from io_devices.motion_protocol import encode
+from io_devices.platforms import DATAGRAM, unpack_datagram
+from pilot_models.batch import simulate
+from plant import channels as ch
+
+ROOT = Path(__file__).resolve().parents[2]
+SIM = Path(__file__).with_name("motion_sim_proc.py")
+PY = sys.executable
+ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
+
+# Faster lateral limits than the defaults keep the tests short (engaging from neutral to the
+# run's start at -3.66 m takes ~2 s instead of ~5 s); the tests read the limits from the log.
+BRIDGE_YAML = """\
+bridge:
+  engage_velocity_fraction: 1.0
+  lateral: {position: 4.5, velocity: 3.0, acceleration: 4.0}
+  monitor:
+    lateral: {position: 4.65, velocity: 3.5, acceleration: 5.0, following_error: 0.3}
+"""
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Bridge:
+    """A ``lrsim bridge`` subprocess with its log, endpoint and control socket."""
+
+    def __init__(self, tmp: Path, *extra: str, yaml: str = BRIDGE_YAML) -> None:
+        self.port, self.cport = free_port(), free_port()
+        self.endpoint = f"tcp://127.0.0.1:{self.port}"
+        self.control = f"tcp://127.0.0.1:{self.cport}"
+        self.log = tmp / f"bridge-{self.port}.jsonl"
+        self.cfg_path = tmp / f"bridge-{self.port}.yaml"
+        self.cfg_path.write_text(yaml)
+        self.stderr_path = tmp / f"bridge-{self.port}.err"
+        self._err = open(self.stderr_path, "w")  # noqa: SIM115
+        self.proc = subprocess.Popen(
+            [PY, "-m", "app", "bridge", "--endpoint", self.endpoint, "--control",
+             self.control, "--log", str(self.log), "--config", str(self.cfg_path), *extra],
+            cwd=ROOT, env=ENV, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+            stderr=self._err,
+        )
+        self.ctx = zmq.Context()
+        self.status(timeout=15.0)
+
+    def request(self, cmd: str, timeout: float = 2.0) -> dict:
+        req = self.ctx.socket(zmq.REQ)
+        req.setsockopt(zmq.LINGER, 0)
+        req.connect(self.control)
+        try:
+            req.send_string(cmd)
+            if not req.poll(int(timeout * 1000)):
+                raise TimeoutError(cmd)
+            return json.loads(req.recv())
+        finally:
+            req.close()
+
+    def status(self, timeout: float = 2.0) -> dict:
+        deadline = time.monotonic() + timeout
+        while True:
+            assert self.proc.poll() is None, self.stderr()
+            try:
+                return self.request("status", 0.5)
+            except TimeoutError:
+                if time.monotonic() > deadline:
+                    raise
+
+    def wait_state(self, state: str, timeout: float) -> dict:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            st = self.status()
+            if st["state"] == state:
+                return st
+            time.sleep(0.05)
+        raise AssertionError(f"no {state} within {timeout} s: {self.status()}")
+
+    def terminate(self, timeout: float = 20.0) -> int:
+        self.proc.send_signal(signal.SIGTERM)
+        return self.proc.wait(timeout)
+
+    def stderr(self) -> str:
+        if not self._err.closed:
+            self._err.flush()
+        return self.stderr_path.read_text()
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait(5)
+        self._err.close()
+        self.ctx.destroy(linger=0)
+
+    def read_log(self) -> tuple[dict, list[dict], dict | None]:
+        lines = [json.loads(x) for x in self.log.read_text().splitlines() if x.strip()]
+        head, rest = lines[0], lines[1:]
+        foot = rest.pop() if rest and rest[-1]["kind"] == "footer" else None
+        assert head["kind"] == "header" and all(r["kind"] == "tick" for r in rest)
+        return head, rest, foot
+
+
+def sim(endpoint: str, duration: float, cfg_path: Path | None = None, seed: int = 0):
+    return subprocess.Popen(
+        [PY, str(SIM), endpoint, str(duration), str(cfg_path or ""), str(seed)],
+        cwd=ROOT, env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+    )
+
+
+def kill(*procs) -> None:
+    for p in procs:
+        if p is not None and p.poll() is None:
+            p.kill()
+            p.wait(5)
+
+
+def runs_of(states: list[str]) -> list[str]:
+    out: list[str] = []
+    for s in states:
+        if not out or out[-1] != s:
+            out.append(s)
+    return out
+
+
+def assert_within_limits(head: dict, ticks: list[dict]) -> None:
+    """Numerically from the log: every step's position, velocity and acceleration within the
+    header's limits; the logged rates are the pose's exact derivatives (continuity)."""
+    dt = 1.0 / head["rate_hz"]
+    assert [r["k"] for r in ticks] == list(range(len(ticks)))  # one line per tick, none lost
+    for axis, vel in (("roll", "roll_rate"), ("lateral", "lateral_vel")):
+        lim = head["limits"][axis]
+        p = [r[axis] for r in ticks]
+        v = [r[vel] for r in ticks]
+        assert max(abs(x) for x in p) <= lim["position"] + 1e-12
+        for i in range(1, len(p)):
+            assert abs(p[i] - p[i - 1]) / dt <= lim["velocity"] * (1 + 1e-9) + 1e-12
+            assert abs(v[i] - v[i - 1]) / dt <= lim["acceleration"] * (1 + 1e-9) + 1e-9
+            assert p[i] - p[i - 1] == pytest.approx(0.5 * (v[i] + v[i - 1]) * dt, abs=1e-12)
+        for i in range(2, len(p)):
+            acc = (p[i] - 2 * p[i - 1] + p[i - 2]) / (dt * dt)
+            assert abs(acc) <= lim["acceleration"] * (1 + 1e-6) + 1e-6
+
+
+def test_stream_tracks_stops_restarts_and_sigterm_fades(tmp_path: Path) -> None:
+    """Simulator 1 engages and is tracked, then dies (no "end"): stale -> FADING -> PARKED.
+    Simulator 2 (a restart, seq from 0 again) is a new stream and engages after the fade.
+    SIGTERM fades to neutral, then the bridge exits 0."""
+    b = Bridge(tmp_path, "--platform", "sim")
+    s1 = s2 = None
+    try:
+        s1 = sim(b.endpoint, 30.0, seed=0)
+        b.wait_state("TRACKING", 20.0)
+        time.sleep(1.5)
+        s1.kill()
+        s1.wait(5)
+        b.wait_state("PARKED", 10.0)
+        s2 = sim(b.endpoint, 30.0, seed=1)
+        b.wait_state("TRACKING", 20.0)
+        time.sleep(0.5)
+        assert b.terminate() == 0
+    finally:
+        kill(s1, s2)
+        b.close()
+    head, ticks, foot = b.read_log()
+    cfg = load_config(b.cfg_path)
+    assert head["limits"]["roll"] == {"position": 0.6, "velocity": 1.0, "acceleration": 4.0}
+    assert head["limits"]["lateral"]["position"] == 4.5
+    states = [r["state"] for r in ticks]
+    assert runs_of(states) == [
+        "PARKED", "ENGAGING", "TRACKING", "FADING", "PARKED", "ENGAGING", "TRACKING", "FADING",
+        "PARKED",
+    ]
+    events = [r["event"] for r in ticks if "event" in r]
+    assert events[2].endswith("TRACKING->FADING: stale stream")
+    assert events[6].endswith("TRACKING->FADING: stop requested")
+    assert foot["streams"] == 2 and foot["rejected"] == 0 and foot["state"] == "PARKED"
+    assert ticks[-1]["roll"] == pytest.approx(0.0, abs=1e-3)
+    assert ticks[-1]["lateral"] == pytest.approx(0.0, abs=1e-3)
+    assert_within_limits(head, ticks)
+    # the stream is SPEC §10's cue of the very run the batch kernel computes
+    i_fade = states.index("FADING")
+    first = [r for r in ticks[:i_fade] if r["state"] == "TRACKING"]
+    assert len(first) > 200
+    fr = simulate(cfg, seed=0, duration_s=30.0)
+    for r in first:
+        k = round(r["msg_t"] / 0.01)
+        assert r["msg_roll"] == pytest.approx(0.5 * fr[k, ch.PHI], abs=1e-12)
+        assert r["msg_lateral"] == pytest.approx(0.06 * (fr[k, ch.Y] - 60.96), abs=1e-12)
+        # the limited pose follows the command closely while tracking
+        assert abs(r["roll"] - r["msg_roll"]) < 0.02
+        assert abs(r["lateral"] - r["msg_lateral"]) < 0.02
+        assert abs(r["platform_roll"] - r["roll"]) < 0.05  # the sim servo follows
+    assert min(r["lateral"] for r in first) < -3.6  # the run starts at 0.06 (0 - D/2)
+    err = b.stderr()
+    assert "TRACKING->FADING: stale stream" in err and "stop requested" in err
+
+
+def _valid(seq: int, roll: float = 0.1, lateral: float = 0.5, mode: str = "run") -> bytes:
+    return encode({"v": 1, "seq": seq, "t": seq * 0.01, "stamp_ns": time.monotonic_ns(),
+                   "roll": roll, "lateral": lateral, "roll_rate": 0.0, "lateral_vel": 0.0,
+                   "lateral_acc": 0.0, "mode": mode})
+
+
+def _junk(i: int) -> bytes:
+    kinds = [
+        b"\xde\xad\xbe\xef garbage",
+        _valid(10**9)[:-3],  # truncated
+        msgpack.packb({"v": 1, "seq": 5, "roll": float("nan")}),
+        encode({**msgpack.unpackb(_valid(10**12)), "roll": float("nan")}),
+        encode({**msgpack.unpackb(_valid(10**12 + 1)), "lateral": "4.0"}),
+        encode({**msgpack.unpackb(_valid(10**12 + 2)), "roll": 50.0}),  # beyond the envelope
+        encode({**msgpack.unpackb(_valid(10**12 + 3)), "stamp_ns": 1}),  # ancient
+        _valid(1),  # an old seq inside the live stream
+    ]
+    return kinds[i % len(kinds)]
+
+
+def test_junk_never_moves_the_platform_and_udp_carries_the_pose(tmp_path: Path) -> None:
+    uport = free_port()
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
+    rx.bind(("127.0.0.1", uport))
+    rx.setblocking(False)
+    b = Bridge(tmp_path, "--platform", "udp", "--udp", f"127.0.0.1:{uport}")
+    ctx = zmq.Context()
+    marks: dict[str, int] = {}
+    hl = None
+    try:
+        # a fast headless run with --motion (not paced: most messages are dropped, the rest
+        # engage briefly and fade on "end")
+        hl = subprocess.run(
+            [PY, "-m", "app", "headless", "--duration", "0.5", "--motion", b.endpoint],
+            cwd=ROOT, env=ENV, capture_output=True, timeout=60,
+        )
+        assert hl.returncode == 0, hl.stderr
+        b.wait_state("PARKED", 10.0)
+        good = ctx.socket(zmq.PUB)
+        bad = ctx.socket(zmq.PUB)
+        for sock in (good, bad):
+            sock.setsockopt(zmq.LINGER, 0)
+            sock.connect(b.endpoint)
+        time.sleep(0.3)
+        st = b.status()
+        marks["parked_junk"] = st["tick"]
+        rej0 = st["rejected"]
+        seq = 100
+        # 1. parked: junk mixed into valid run messages, never ten valid in a row
+        for i in range(60):
+            if i % 4 == 3:
+                bad.send(_junk(i))
+            else:
+                good.send(_valid(seq))
+                seq += 1
+            time.sleep(0.01)
+        bad.send(b"\x00" * 100_000)  # huge: libzmq drops the connection (MAXMSGSIZE)
+        time.sleep(0.2)
+        st = b.status()
+        assert st["state"] == "PARKED" and st["rejected"] > rej0 + 10
+        marks["valid_stream"] = st["tick"]
+        # 2. a valid stream engages; sparse junk is rejected while tracking continues
+        t_end = time.monotonic() + 8.0
+        while time.monotonic() < t_end and b.status()["state"] != "TRACKING":
+            for _ in range(5):
+                good.send(_valid(seq))
+                seq += 1
+                time.sleep(0.01)
+        assert b.status()["state"] == "TRACKING"
+        for i in range(100):
+            good.send(_valid(seq))
+            seq += 1
+            if i % 20 == 10:
+                bad.send(_junk(i // 20 + 2))
+            time.sleep(0.01)
+        st = b.status()
+        assert st["state"] == "TRACKING"
+        marks["burst"] = st["tick"]
+        # 3. a burst of junk: repeated invalid input fades while valid messages keep coming
+        for i in range(40):
+            good.send(_valid(seq))
+            seq += 1
+            bad.send(_junk(i))
+            time.sleep(0.005)
+        assert b.wait_state("FADING", 2.0)
+        for _ in range(100):
+            good.send(_valid(seq))
+            seq += 1
+            time.sleep(0.01)
+        assert b.terminate() == 0
+    finally:
+        kill(b.proc)
+        b.close()
+        ctx.destroy(linger=0)
+        datagrams = []
+        try:
+            while True:
+                datagrams.append(rx.recv(1024))
+        except BlockingIOError:
+            pass
+        rx.close()
+    head, ticks, foot = b.read_log()
+    assert_within_limits(head, ticks)
+    # parked through all the junk of phase 1: exactly neutral
+    phase1 = ticks[marks["parked_junk"]:marks["valid_stream"]]
+    assert phase1 and all(r["state"] == "PARKED" for r in phase1)
+    assert all(r["roll"] == 0.0 and r["lateral"] == 0.0 for r in phase1)
+    # from the valid stream on, the pose only ever lies between neutral and its command
+    later = ticks[marks["valid_stream"]:]
+    assert all(-1e-9 <= r["roll"] <= 0.1 + 1e-9 for r in later)
+    assert all(-1e-9 <= r["lateral"] <= 0.5 + 1e-9 for r in later)
+    tracking = [r for r in ticks[marks["valid_stream"]:marks["burst"]] if r["state"] == "TRACKING"]
+    assert tracking and all(abs(r["roll"] - 0.1) < 1e-3 for r in tracking[20:])
+    assert any("repeated invalid input" in r.get("event", "") for r in ticks)
+    reasons = foot["reasons"]
+    for reason in ("msgpack", "keys", "not_finite", "type", "envelope", "stale", "seq"):
+        assert reasons.get(reason, 0) > 0, reasons
+    assert foot["disconnects"] >= 1  # the huge message cost its sender the connection
+    # the UDP back-end sent every tick's limited pose in the documented datagram
+    assert all(len(d) == DATAGRAM.size for d in datagrams)
+    dg = {x["tick"]: x for x in map(unpack_datagram, datagrams)}
+    assert len(dg) >= 0.95 * len(ticks)
+    for r in ticks[:: 7]:
+        if r["k"] in dg:
+            assert dg[r["k"]]["roll"] == r["roll"] and dg[r["k"]]["lateral"] == r["lateral"]
+            assert dg[r["k"]]["lateral_vel"] == r["lateral_vel"]
+
+
+def test_curve_only_allowed_simulators_move_the_platform(tmp_path: Path) -> None:
+    keys = tmp_path / "keys"
+    made = subprocess.run([PY, "-m", "app", "bridge", "keys", str(keys)], cwd=ROOT, env=ENV,
+                          capture_output=True, text=True, timeout=60)
+    assert made.returncode == 0, made.stderr
+    paths = json.loads(made.stdout.splitlines()[-1])
+    assert (keys / "allowed" / "simulator.key").is_file()
+    assert oct((keys / "server.key_secret").stat().st_mode & 0o777) == "0o600"
+    b = Bridge(tmp_path, "--platform", "null", "--curve", str(keys))
+    ctx = zmq.Context()
+    s = None
+    try:
+        server_pub, _ = zmq.auth.load_certificate(paths["server_public"])
+        intruder = ctx.socket(zmq.PUB)  # a key pair of its own, not in the allow-list
+        intruder.curve_publickey, intruder.curve_secretkey = zmq.curve_keypair()
+        intruder.curve_serverkey = server_pub
+        plain = ctx.socket(zmq.PUB)  # no CURVE at all
+        for sock in (intruder, plain):
+            sock.setsockopt(zmq.LINGER, 0)
+            sock.connect(b.endpoint)
+        for i in range(80):
+            intruder.send(_valid(i))
+            plain.send(_valid(i))
+            time.sleep(0.01)
+        st = b.status()
+        assert st["state"] == "PARKED" and st["received"] == 0
+        assert st["auth_failures"] >= 1
+        cfg_path = tmp_path / "sim.yaml"
+        cfg_path.write_text(
+            f"motion:\n  curve_secret_key: {paths['client_secret']}\n"
+            f"  curve_server_key: {paths['server_public']}\n"
+        )
+        s = sim(b.endpoint, 20.0, cfg_path)
+        b.wait_state("ENGAGING", 10.0)
+    finally:
+        kill(s, b.proc)
+        b.close()
+        ctx.destroy(linger=0)
+    head, ticks, _ = b.read_log()
+    assert head["curve"] is True
+    first = next(i for i, r in enumerate(ticks) if r["valid"] > 0)
+    assert first > 100 and all(r["roll"] == 0.0 == r["lateral"] for r in ticks[:first])
+
+
+@pytest.mark.parametrize(
+    "argv,expect",
+    [
+        (["bridge", "--endpoint", "tcp://0.0.0.0:5999"], "--curve"),
+        (["bridge", "--endpoint", "tcp://127.0.0.1:5999", "--control", "tcp://0.0.0.0:5998"],
+         "loopback"),
+        (["bridge", "--rate", "5"], "--rate"),
+        (["bridge", "--udp", "nohost"], "--udp"),
+        (["bridge", "--curve", "/nonexistent/keys"], "server.key_secret"),
+        (["headless", "--duration", "0.1", "--motion", "bogus://x"], "--motion"),
+    ],
+)
+def test_bad_options_exit_2_with_one_line(argv, expect, capsys) -> None:
+    assert cli_main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and expect in err
+
+
+def test_bad_config_and_busy_port_exit_2(tmp_path: Path, capsys) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("bridge:\n  roll:\n    position: 0.9\n")  # wider than its monitor (0.7)
+    assert cli_main(["bridge", "--config", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "monitor.roll.position" in err and len(err.strip().splitlines()) == 1
+    bad.write_text("bridge:\n  stale_ms: -3\n")
+    assert cli_main(["bridge", "--config", str(bad)]) == 2
+    assert "bad.yaml:2: bridge.stale_ms" in capsys.readouterr().err
+    port = free_port()
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", port))
+        s.listen()
+        code = cli_main(["bridge", "--endpoint", f"tcp://127.0.0.1:{port}", "--control",
+                         f"tcp://127.0.0.1:{free_port()}"])
+    assert code == 2 and "cannot bind" in capsys.readouterr().err
+
+
+def test_endpoint_locality() -> None:
+    from io_devices.bridge import endpoint_is_local
+
+    for ep in ("tcp://127.0.0.1:1", "tcp://localhost:1", "tcp://[::1]:1", "ipc:///tmp/x",
+               "tcp://127.3.4.5:9", "tcp://lo:5"):
+        assert endpoint_is_local(ep), ep
+    for ep in ("tcp://*:1", "tcp://0.0.0.0:1", "tcp://192.168.1.4:1", "tcp://eth0:1",
+               "pgm://x", "tcp://[::]:1"):
+        assert not endpoint_is_local(ep), ep
+    assert math.isfinite(load_config().bridge.stale_ms)
