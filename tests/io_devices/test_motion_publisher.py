@@ -107,3 +107,21 @@ def test_publishing_without_a_bridge_never_blocks_the_run(cfg) -> None:
     assert out.timing["motion_connected"] is False
     assert out.timing["motion_sent"] + out.timing["motion_dropped"] == 201  # hold + 200 runs
     assert pub.sent + pub.dropped == 202  # and the end
+
+
+def test_bench_motion_runs_and_reports_both_alternatives(capsys) -> None:
+    import argparse
+    import json
+
+    from app.commands import bench_motion
+
+    p = argparse.ArgumentParser()
+    bench_motion.add_arguments(p)
+    p.add_argument("--config")
+    assert bench_motion.main(p.parse_args(["--messages", "50", "--ticks", "600", "--json"])) == 0
+    res = json.loads(capsys.readouterr().out.splitlines()[-1])
+    assert res["latency_messages"] == 50  # every paced message arrived in the other process
+    assert res["latency_median_us"] > 0 and res["publish_us_per_tick"] > 0
+    assert res["json_over_msgpack"] == pytest.approx(
+        res["publish_json_us_per_tick"] / res["publish_us_per_tick"]
+    )

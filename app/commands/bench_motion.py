@@ -1,0 +1,171 @@
+"""``lrsim bench motion``: the motion stream's numbers on this machine.
+
+1. Send-to-receive latency on loopback TCP: a subscriber in another process (binding, like the
+   bridge) stamps each message's arrival against its ``stamp_ns`` (one monotonic clock on one
+   host). Targets: median and p99 <= 1 ms.
+2. Per-tick cost of publishing: ``MotionPublisher.on_frame`` (cue + msgpack + NOBLOCK send)
+   against a named alternative in the same run, the same cue sent as JSON over the same socket.
+   Target <= 20 us a tick. Medians of batch medians.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import socket
+import statistics
+import subprocess
+import sys
+import time
+
+RECEIVER = r"""
+import json, sys, time, zmq
+port, n, timeout = int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3])
+import msgpack
+ctx = zmq.Context()
+sub = ctx.socket(zmq.SUB)
+sub.setsockopt(zmq.SUBSCRIBE, b"")
+sub.setsockopt(zmq.RCVHWM, 100000)
+sub.bind(f"tcp://127.0.0.1:{port}")
+print("ready", flush=True)
+lat = []
+deadline = time.monotonic() + timeout
+while len(lat) < n and time.monotonic() < deadline:
+    if sub.poll(100):
+        data = sub.recv()
+        now = time.monotonic_ns()
+        m = msgpack.unpackb(data)
+        if m.get("mode") == "run":
+            lat.append(now - m["stamp_ns"])
+print(json.dumps(lat), flush=True)
+ctx.destroy(linger=0)
+"""
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--messages", type=int, default=2000, help="latency messages (default 2000)")
+    p.add_argument("--rate", type=float, default=500.0, help="latency send rate, Hz (500)")
+    p.add_argument("--ticks", type=int, default=20000, help="publish-cost ticks (20000)")
+    p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _pct(xs: list[float], q: float) -> float:
+    s = sorted(xs)
+    return s[min(len(s) - 1, int(round(q * (len(s) - 1))))]
+
+
+def _cost(fn, frame, ticks: int, batch: int = 200) -> float:
+    """Median over batches of the mean time of one call (s)."""
+    meds = []
+    k = 0
+    for _ in range(max(1, ticks // batch)):
+        t0 = time.perf_counter_ns()
+        for _ in range(batch):
+            fn(k, frame)
+            k += 1
+        meds.append((time.perf_counter_ns() - t0) / batch)
+    return statistics.median(meds) * 1e-9
+
+
+def main(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from app.commands.common import config_from_args, print_json
+    from app.errors import UsageError
+    from io_devices.motion import MotionPublisher, cue
+    from plant.helicopter import Plant
+
+    n = getattr(args, "messages", 2000)
+    rate = getattr(args, "rate", 500.0)
+    ticks = getattr(args, "ticks", 20000)
+    if not (10 <= n <= 10**6 and 1.0 <= rate <= 20000.0 and 200 <= ticks <= 10**7):
+        raise UsageError("--messages 10..1e6, --rate 1..20000 Hz, --ticks 200..1e7")
+    cfg = config_from_args(args, **{"motion.send_hwm": 1000})
+    port = _free_port()
+    rx = subprocess.Popen(
+        [sys.executable, "-c", RECEIVER, str(port), str(n), str(n / rate + 10.0)],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        assert rx.stdout is not None
+        if rx.stdout.readline().strip() != "ready":
+            raise UsageError("bench motion: the receiver process did not start")
+        pub = MotionPublisher(f"tcp://127.0.0.1:{port}", cfg)
+        if not pub.wait_connected(5.0):
+            raise UsageError("bench motion: the receiver did not connect")
+        plant = Plant.from_config(cfg)
+        frame = plant.initial_frame()
+        nxt = np.zeros_like(frame)
+        plant.tick(0, frame, nxt, 0.01)
+        # 1. latency, paced
+        dt = 1.0 / rate
+        t0 = time.monotonic()
+        for k in range(n):
+            wait = t0 + k * dt - time.monotonic()
+            if wait > 0:  # sleep, not spin: the receiver needs the other core
+                time.sleep(wait)
+            pub.on_frame(k, frame)
+        out, _ = rx.communicate(timeout=n / rate + 30.0)
+        lat_us = [x / 1000.0 for x in json.loads(out.splitlines()[-1])]
+        # 2. cost per tick, same socket: msgpack (the publisher) vs JSON
+        sock = pub._sock
+        import zmq
+
+        terms = pub._terms
+
+        def json_tick(k: int, fr) -> None:
+            msg = {"v": 1, "seq": k, "t": float(fr[0]), "stamp_ns": time.monotonic_ns(),
+                   **cue(fr, cfg, terms), "mode": "run"}
+            try:
+                sock.send(json.dumps(msg).encode(), zmq.NOBLOCK)
+            except zmq.ZMQError:
+                pass
+
+        costs = {"msgpack": [], "json": []}
+        for _ in range(3):  # interleaved rounds: both see the same machine load
+            costs["msgpack"].append(_cost(pub.on_frame, frame, ticks // 3))
+            costs["json"].append(_cost(json_tick, frame, ticks // 3))
+        pub.close()
+    finally:
+        if rx.poll() is None:
+            rx.kill()
+            rx.wait(5)
+    c_mp = statistics.median(costs["msgpack"]) * 1e6
+    c_js = statistics.median(costs["json"]) * 1e6
+    res = {
+        "latency_messages": len(lat_us),
+        "latency_median_us": statistics.median(lat_us) if lat_us else float("nan"),
+        "latency_p99_us": _pct(lat_us, 0.99) if lat_us else float("nan"),
+        "latency_max_us": max(lat_us) if lat_us else float("nan"),
+        "latency_target_us": 1000.0,
+        "publish_us_per_tick": c_mp,
+        "publish_json_us_per_tick": c_js,
+        "json_over_msgpack": c_js / c_mp,
+        "publish_target_us": 20.0,
+    }
+    print(
+        f"loopback latency ({len(lat_us)} messages at {rate:g} Hz, receiver in another "
+        f"process): median {res['latency_median_us']:.0f} us, p99 {res['latency_p99_us']:.0f} "
+        f"us, max {res['latency_max_us']:.0f} us (target p99 <= 1000 us)"
+    )
+    print(
+        f"publish cost per tick: msgpack {c_mp:.1f} us (target <= 20 us); same cue as JSON "
+        f"over the same socket {c_js:.1f} us ({c_js / c_mp:.2f}x)"
+    )
+    if getattr(args, "json", False):
+        print_json(res)
+    return 0
+
+
+if __name__ == "__main__":  # until the lead's ``lrsim bench`` dispatcher lands
+    parser = argparse.ArgumentParser(prog="lrsim bench motion")
+    add_arguments(parser)
+    parser.add_argument("--config")
+    raise SystemExit(main(parser.parse_args()))
