@@ -184,6 +184,7 @@ class BridgeCore:
     stop_requested: bool = False
     fault_reason: str = ""
     reason: str = "start"
+    measured: dict[str, float] | None = None
     _rejects: deque = field(default_factory=deque)
 
     # --- operator and process events
@@ -211,6 +212,9 @@ class BridgeCore:
             return False, f"not in FAULT (state {self.state})"
         if not self.at_neutral():
             return False, "platform not at neutral yet"
+        trip = self._monitor(self.measured)
+        if trip:
+            return False, f"still tripped: {trip}"
         self._go(PARKED, "operator reset")
         self.fault_reason = ""
         return True, "reset: PARKED"
@@ -305,6 +309,7 @@ class BridgeCore:
         ):
             self._go(TRACKING, "on the commanded pose")
 
+        self.measured = feedback
         trip = self._monitor(feedback)
         if trip:
             self.fault(trip)

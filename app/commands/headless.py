@@ -83,6 +83,10 @@ def main(args: argparse.Namespace) -> int:
         "max_ey_m": outcome.metrics["max_ey_m"],
         "measurement_window_s": [cfg.timing.measurement_start_s, cfg.timing.duration_s],
     }
+    if args.motion is not None:
+        summary["motion"] = {
+            k: outcome.timing.get(k) for k in ("motion_sent", "motion_dropped", "motion_connected")
+        }
     if args.json:
         print_json(summary)
     else:

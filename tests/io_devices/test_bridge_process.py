@@ -438,3 +438,39 @@ def test_endpoint_locality() -> None:
                "pgm://x", "tcp://[::]:1"):
         assert not endpoint_is_local(ep), ep
     assert math.isfinite(load_config().bridge.stale_ms)
+
+
+def test_fault_latches_until_the_operator_resets_at_neutral(tmp_path: Path) -> None:
+    """A sluggish platform (servo at 3 rad/s) cannot follow the engage ramp: the following
+    error trips the outer monitor. FAULT stays latched while valid messages keep coming,
+    the reset is refused until the platform is back at neutral, then PARKED."""
+    yaml = BRIDGE_YAML + "  sim_omega: 3.0\n"
+    b = Bridge(tmp_path, "--platform", "sim", yaml=yaml)
+    s = None
+    try:
+        s = sim(b.endpoint, 30.0)
+        st = b.wait_state("FAULT", 15.0)
+        assert "following error" in st["fault"]
+        refused = b.request("reset")
+        assert refused["ok"] is False
+        time.sleep(0.5)  # valid run messages keep arriving: still latched
+        assert b.status()["state"] == "FAULT"
+        s.kill()
+        s.wait(5)
+        deadline = time.monotonic() + 20.0
+        while not (reply := b.request("reset"))["ok"]:
+            assert time.monotonic() < deadline, reply
+            time.sleep(0.1)
+        assert b.status()["state"] == "PARKED"
+        assert b.terminate() == 0
+    finally:
+        kill(s)
+        b.close()
+    head, ticks, _ = b.read_log()
+    assert_within_limits(head, ticks)
+    states = runs_of([r["state"] for r in ticks])
+    assert states == ["PARKED", "ENGAGING", "FAULT", "PARKED"]
+    i = [r["state"] for r in ticks].index("FAULT")
+    after = [r for r in ticks[i:] if r["state"] == "FAULT"]
+    assert abs(after[-1]["platform_lateral"]) < 0.3 and abs(after[-1]["lateral"]) < 1e-3
+    assert "operator reset: reset: PARKED" in b.stderr()
