@@ -148,6 +148,7 @@ class BridgeProcess:
             raise
         self.counts = {"received": 0, "auth_failures": 0, "disconnects": 0, "accepted": 0}
         self.overruns = 0
+        self.io_errors = 0
         self.k = 0
 
     def _open_sockets(self, zmq, curve_dir: str | None) -> None:
@@ -263,9 +264,21 @@ class BridgeProcess:
                     t0 = now - k * dt
                 t = k * dt
                 self.k = k
-                results = self._drain(zmq)
-                self._events(zmq)
-                self._control(zmq)
+                # socket trouble is reported and survived: the platform must keep getting
+                # commands (a fade) whatever happens to the input side
+                results = []
+                for part in ("receive", "events", "control"):
+                    try:
+                        if part == "receive":
+                            results = self._drain(zmq)
+                        elif part == "events":
+                            self._events(zmq)
+                        else:
+                            self._control(zmq)
+                    except zmq.ZMQError as exc:
+                        self.io_errors += 1
+                        if self.io_errors <= 10:
+                            self.say(f"t={t:.3f} {part}: {exc} (carrying on)")
                 if stdin_ok:
                     self._stdin()
                 if core.stop_requested and not said_stop:
@@ -294,6 +307,7 @@ class BridgeProcess:
                     "ticks": k,
                     "state": core.state,
                     "overruns": self.overruns,
+                    "io_errors": self.io_errors,
                     **self._counters(),
                     "reasons": dict(self.validator.reasons),
                     **(self.platform.stats() if self.platform else {}),
@@ -401,11 +415,26 @@ class BridgeProcess:
         if out.changed:
             line["event"] = out.changed
         self._write(line)
-        if k % 20 == 0:
-            self._log.flush()
+        if k % 20 == 0 and self._log is not None:
+            try:
+                self._log.flush()
+            except OSError as exc:
+                self.say(f"log: {exc}; logging stops, the bridge carries on")
+                self._log = None
 
     def _write(self, obj: dict) -> None:
-        self._log.write(json.dumps(obj, separators=(",", ":"), allow_nan=True) + "\n")
+        """One log line; a failing log (disk full) is dropped, never the platform's fade."""
+        if self._log is None:
+            return
+        try:
+            self._log.write(json.dumps(obj, separators=(",", ":"), allow_nan=True) + "\n")
+        except OSError as exc:
+            self.say(f"log: {exc}; logging stops, the bridge carries on")
+            try:
+                self._log.close()
+            except OSError:
+                pass
+            self._log = None
 
     def _teardown(self) -> None:
         if self._log:

@@ -72,16 +72,17 @@ def limit_step(
     """
     a_max = lim.acceleration
     a_b = 0.5 * a_max
+    k_lin = min(LINEAR_GAIN, 0.2 / dt)  # K dt <= 0.2: the linear zone never overshoots
     e = target - p
     ae = abs(e)
-    mag = min(math.sqrt(2.0 * a_b * ae), LINEAR_GAIN * ae)
+    mag = min(math.sqrt(2.0 * a_b * ae), k_lin * ae)
     v_des = target_vel + (mag if e >= 0.0 else -mag)
     room_hi = max(lim.position - p, 0.0)
     room_lo = max(lim.position + p, 0.0)
     v_des = _clamp(
         v_des,
-        -min(math.sqrt(2.0 * a_b * room_lo), LINEAR_GAIN * room_lo),
-        min(math.sqrt(2.0 * a_b * room_hi), LINEAR_GAIN * room_hi),
+        -min(math.sqrt(2.0 * a_b * room_lo), k_lin * room_lo),
+        min(math.sqrt(2.0 * a_b * room_hi), k_lin * room_hi),
     )
     cap = min(vel_cap, lim.velocity)
     v_des = _clamp(v_des, -cap, cap)

@@ -28,6 +28,8 @@ KEYS = ("v", "seq", "t", "stamp_ns", *POSE_KEYS, "mode")
 _KEYSET = frozenset(KEYS)
 #: seq and stamp_ns are unsigned 64-bit at most (msgpack's integer range).
 _U64 = (1 << 64) - 1
+#: Largest plausible simulation time, s (115 days): beyond it ``t`` is junk.
+MAX_T = 1e7
 
 
 class Message(NamedTuple):
@@ -111,7 +113,7 @@ def decode(data: bytes, envelope: Envelope, max_bytes: int = 512) -> Message | R
             return Rejected("keys", "missing " + ",".join(sorted(missing)))
         return Rejected("keys", "unknown " + ",".join(sorted(map(str, keys - _KEYSET))))
     v = d["v"]
-    if isinstance(v, bool) or v != VERSION:
+    if isinstance(v, bool) or not isinstance(v, int) or v != VERSION:
         return Rejected("version", f"v = {v!r}")
     seq, stamp = d["seq"], d["stamp_ns"]
     for key, val in (("seq", seq), ("stamp_ns", stamp)):
@@ -125,7 +127,7 @@ def decode(data: bytes, envelope: Envelope, max_bytes: int = 512) -> Message | R
     t = _number(d, "t")
     if isinstance(t, Rejected):
         return t
-    if t < 0.0:
+    if not 0.0 <= t <= MAX_T:
         return Rejected("range", f"t = {t}")
     vals = []
     for key in POSE_KEYS:

@@ -84,6 +84,26 @@ def test_limiter_moves_rest_to_rest_within_limits_and_stops_on_the_target() -> N
     assert k_reach * dt <= bound + 0.1
 
 
+@pytest.mark.parametrize("rate_hz", [10.0, 100.0, 200.0, 1000.0])
+def test_limiter_settles_without_overshoot_at_any_rate(rate_hz: float) -> None:
+    lim = Limits(0.6, 1.0, 4.0)
+    dt = 1.0 / rate_hz
+    p = v = 0.0
+    ps = []
+    for _ in range(int(5.0 / dt)):
+        p, v, a = limit_step(p, v, 0.5, 0.0, lim, lim.velocity, dt)
+        assert abs(v) <= lim.velocity and abs(a) <= lim.acceleration
+        ps.append(p)
+    assert max(ps) <= 0.5 + 1e-12 and ps[-1] == pytest.approx(0.5, abs=1e-5)
+
+
+def test_default_yaml_is_the_dataclass_defaults() -> None:
+    from app.config import Config
+
+    cfg = load_config()
+    assert cfg.bridge == Config().bridge and cfg.motion == Config().motion
+
+
 def test_limiter_never_passes_the_position_limit_even_chasing_a_fast_target() -> None:
     lim = Limits(0.6, 1.0, 4.0)
     dt = 0.005

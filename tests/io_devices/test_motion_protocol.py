@@ -55,7 +55,7 @@ def oracle(d: object) -> bool:
     return (
         type(d["v"]) is int and d["v"] == 1
         and uint(d["seq"]) and uint(d["stamp_ns"])
-        and num(d["t"]) and d["t"] >= 0 and abs(d["t"]) < 2**53
+        and num(d["t"]) and 0 <= d["t"] <= 1e7
         and d["mode"] in ("run", "hold", "end") and type(d["mode"]) is str
         and all(num(d[k]) and abs(d[k]) < 2**53 and abs(d[k]) <= b for k, b in bounds.items())
     )
@@ -75,7 +75,7 @@ scalars = st.one_of(
 @st.composite
 def mutated(draw) -> dict:
     """A valid message with some values replaced, keys dropped or added."""
-    d = valid(draw(st.integers(0, 10**6)))
+    d = valid(draw(st.integers(0, 10**6)), t=draw(st.floats(0.0, 1e4)))
     for key in draw(st.lists(st.sampled_from(KEYS), max_size=3, unique=True)):
         d[key] = draw(scalars)
     if draw(st.booleans()):
@@ -110,7 +110,7 @@ def test_decode_accepts_exactly_the_valid_messages(d: dict) -> None:
 @settings(max_examples=200, deadline=None)
 @given(st.floats(-1.0, 1.0), st.floats(-10.0, 10.0), st.integers(0, 2**63))
 def test_valid_messages_round_trip(roll: float, lateral: float, seq: int) -> None:
-    m = decode(encode(valid(seq, roll=roll, lateral=lateral)), ENV)
+    m = decode(encode(valid(seq, t=12.5, roll=roll, lateral=lateral)), ENV)
     assert isinstance(m, Message) and (m.roll, m.lateral, m.seq) == (roll, lateral, seq)
 
 
@@ -125,9 +125,11 @@ def test_specific_junk_is_rejected_with_its_reason() -> None:
         encode(valid(seq=1.0)): "type",
         encode(valid(seq=True)): "type",
         encode(valid(v=2)): "version",
+        encode(valid(v=1.0)): "version",
         encode(valid(mode="fly")): "mode",
         encode(valid(roll=3.0)): "envelope",
         encode(valid(t=-1.0)): "range",
+        encode(valid(t=2.0**53)): "range",
         encode({k: v for k, v in valid().items() if k != "roll"}): "keys",
         encode({**valid(), "extra": 1}): "keys",
         encode(valid()) + b"\x00": "msgpack",  # trailing bytes
