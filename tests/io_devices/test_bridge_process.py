@@ -220,7 +220,7 @@ def test_stream_tracks_stops_restarts_and_sigterm_fades(tmp_path: Path) -> None:
 
 
 def _valid(seq: int, roll: float = 0.1, lateral: float = 0.5, mode: str = "run") -> bytes:
-    return encode({"v": 1, "seq": seq, "t": seq * 0.01, "stamp_ns": time.monotonic_ns(),
+    return encode({"v": 1, "seq": seq, "t": (seq % 10**5) * 0.01, "stamp_ns": time.monotonic_ns(),
                    "roll": roll, "lateral": lateral, "roll_rate": 0.0, "lateral_vel": 0.0,
                    "lateral_acc": 0.0, "mode": mode})
 
@@ -474,3 +474,15 @@ def test_fault_latches_until_the_operator_resets_at_neutral(tmp_path: Path) -> N
     after = [r for r in ticks[i:] if r["state"] == "FAULT"]
     assert abs(after[-1]["platform_lateral"]) < 0.3 and abs(after[-1]["lateral"]) < 1e-3
     assert "operator reset: reset: PARKED" in b.stderr()
+
+
+def test_sigint_while_parked_exits_0_at_once(tmp_path: Path) -> None:
+    b = Bridge(tmp_path, "--platform", "null")
+    try:
+        b.proc.send_signal(signal.SIGINT)
+        assert b.proc.wait(10) == 0
+    finally:
+        b.close()
+    head, ticks, foot = b.read_log()
+    assert foot["state"] == "PARKED" and all(r["roll"] == 0.0 for r in ticks)
+    assert "stop requested" in b.stderr()
