@@ -42,11 +42,17 @@ ctx.destroy(linger=0)
 """
 
 
+HELP = "motion stream: loopback latency to another process, publish cost vs JSON"
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
+    from app.commands.common import add_config_arg
+
     p.add_argument("--messages", type=int, default=2000, help="latency messages (default 2000)")
     p.add_argument("--rate", type=float, default=500.0, help="latency send rate, Hz (500)")
     p.add_argument("--ticks", type=int, default=20000, help="publish-cost ticks (20000)")
     p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
+    add_config_arg(p)
 
 
 def _free_port() -> int:
@@ -162,10 +168,3 @@ def main(args: argparse.Namespace) -> int:
     if getattr(args, "json", False):
         print_json(res)
     return 0
-
-
-if __name__ == "__main__":  # until the lead's ``lrsim bench`` dispatcher lands
-    parser = argparse.ArgumentParser(prog="lrsim bench motion")
-    add_arguments(parser)
-    parser.add_argument("--config")
-    raise SystemExit(main(parser.parse_args()))

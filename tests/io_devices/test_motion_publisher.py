@@ -117,7 +117,6 @@ def test_bench_motion_runs_and_reports_both_alternatives(capsys) -> None:
 
     p = argparse.ArgumentParser()
     bench_motion.add_arguments(p)
-    p.add_argument("--config")
     assert bench_motion.main(p.parse_args(["--messages", "50", "--ticks", "600", "--json"])) == 0
     res = json.loads(capsys.readouterr().out.splitlines()[-1])
     assert res["latency_messages"] == 50  # every paced message arrived in the other process
