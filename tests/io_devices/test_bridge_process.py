@@ -33,8 +33,13 @@ ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
 
 # Faster lateral limits than the defaults keep the tests short (engaging from neutral to the
 # run's start at -3.66 m takes ~2 s instead of ~5 s); the tests read the limits from the log.
+# A longer stale gap and age limit than the defaults (100 ms, 50 ms, tested exactly with the
+# simulated clock in test_bridge_core.py) keep a loaded CI machine's scheduling hiccups from
+# fading a stream the test means to keep.
 BRIDGE_YAML = """\
 bridge:
+  stale_ms: 300.0
+  max_age_ms: 250.0
   engage_velocity_fraction: 1.0
   lateral: {position: 4.5, velocity: 3.0, acceleration: 4.0}
   monitor:
@@ -380,14 +385,19 @@ def test_curve_only_allowed_simulators_move_the_platform(tmp_path: Path) -> None
             f"motion:\n  curve_secret_key: {paths['client_secret']}\n"
             f"  curve_server_key: {paths['server_public']}\n"
         )
-        s = sim(b.endpoint, 20.0, cfg_path)
+        s = sim(b.endpoint, 2.0, cfg_path)  # a short run that ends normally
         b.wait_state("ENGAGING", 10.0)
+        out, _ = s.communicate(timeout=20)
+        assert s.returncode == 0 and b"connected=True" in out
+        b.wait_state("PARKED", 10.0)
+        assert b.terminate() == 0
     finally:
         kill(s, b.proc)
         b.close()
         ctx.destroy(linger=0)
     head, ticks, _ = b.read_log()
     assert head["curve"] is True
+    assert any(r.get("event", "").endswith("->FADING: end of stream") for r in ticks)
     first = next(i for i, r in enumerate(ticks) if r["valid"] > 0)
     assert first > 100 and all(r["roll"] == 0.0 == r["lateral"] for r in ticks[:first])
 
