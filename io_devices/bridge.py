@@ -27,7 +27,7 @@ from typing import IO, Any
 
 from app.errors import UsageError
 from io_devices.bridge_core import AXES, BridgeCore, CoreSettings, TickOut
-from io_devices.motion_protocol import Envelope, Message, StreamValidator
+from io_devices.motion_protocol import Envelope, Message, Rejected, StreamValidator
 from io_devices.platforms import DATAGRAM, make_platform
 
 SERVER = "server"
@@ -149,6 +149,7 @@ class BridgeProcess:
         self.counts = {"received": 0, "auth_failures": 0, "disconnects": 0, "accepted": 0}
         self.overruns = 0
         self.io_errors = 0
+        self._said_reasons: set[str] = set()
         self.k = 0
 
     def _open_sockets(self, zmq, curve_dir: str | None) -> None:
@@ -289,8 +290,9 @@ class BridgeProcess:
                 feedback = self.platform.feedback()
                 if out.changed:
                     self.say(f"t={t:.3f} {out.changed}")
+                rejects = self._rejects(t, results)
                 if self._log:
-                    self._tick_line(out, time.monotonic() - t0, feedback, k)
+                    self._tick_line(out, time.monotonic() - t0, feedback, k, rejects)
                 k += 1
                 if core.done:
                     break
@@ -388,7 +390,20 @@ class BridgeProcess:
             "streams": v.streams,
         }
 
-    def _tick_line(self, out: TickOut, wall: float, feedback, k: int) -> None:
+    def _rejects(self, t: float, results: list) -> dict[str, int] | None:
+        """This tick's rejections by reason; the first of each reason also on stderr."""
+        counts: dict[str, int] = {}
+        for r in results:
+            if isinstance(r, Rejected):
+                counts[r.reason] = counts.get(r.reason, 0) + 1
+                if r.reason not in self._said_reasons:
+                    self._said_reasons.add(r.reason)
+                    self.say(f"t={t:.3f} rejected ({r.reason}: {r.detail}); further "
+                             f"'{r.reason}' rejections only counted")
+        return counts or None
+
+    def _tick_line(self, out: TickOut, wall: float, feedback, k: int,
+                   rejects: dict[str, int] | None = None) -> None:
         line = {
             "kind": "tick",
             "k": k,
@@ -414,6 +429,8 @@ class BridgeProcess:
             line["platform_lateral"] = feedback["lateral"]
         if out.changed:
             line["event"] = out.changed
+        if rejects:
+            line["rejects"] = rejects
         self._write(line)
         if k % 20 == 0 and self._log is not None:
             try:

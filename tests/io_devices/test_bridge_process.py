@@ -343,6 +343,12 @@ def test_junk_never_moves_the_platform_and_udp_carries_the_pose(tmp_path: Path) 
     for reason in ("msgpack", "keys", "not_finite", "type", "envelope", "stale", "seq"):
         assert reasons.get(reason, 0) > 0, reasons
     assert foot["disconnects"] >= 1  # the huge message cost its sender the connection
+    per_tick: dict[str, int] = {}
+    for r in ticks:
+        for reason, n in r.get("rejects", {}).items():
+            per_tick[reason] = per_tick.get(reason, 0) + n
+    assert per_tick == reasons  # every rejection is logged on the tick it arrived
+    assert "rejected (not_finite" in b.stderr()
     # the UDP back-end sent every tick's limited pose in the documented datagram
     assert all(len(d) == DATAGRAM.size for d in datagrams)
     dg = {x["tick"]: x for x in map(unpack_datagram, datagrams)}
