@@ -27,7 +27,7 @@ from typing import IO, Any
 
 from app.errors import UsageError
 from io_devices.bridge_core import AXES, BridgeCore, CoreSettings, TickOut
-from io_devices.motion_protocol import Envelope, Message, Rejected, StreamValidator
+from io_devices.motion_protocol import Envelope, Rejected, StreamValidator
 from io_devices.platforms import DATAGRAM, make_platform
 
 SERVER = "server"
@@ -235,10 +235,8 @@ class BridgeProcess:
 
         core = self.core
         dt = self.settings.dt
-        stopping = {"n": 0}
-
         def on_signal(signum, frame) -> None:
-            stopping["n"] += 1
+            # every signal only asks for the fade; a second one does not cut it short
             core.request_stop()
 
         old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
@@ -465,4 +463,4 @@ class BridgeProcess:
         self.ctx.destroy(linger=0)
 
 
-__all__ = ["BridgeProcess", "endpoint_is_local", "make_keys", "Message"]
+__all__ = ["BridgeProcess", "endpoint_is_local", "make_keys"]
