@@ -284,11 +284,9 @@ class BridgeCore:
         m = self.last_run
         if engaged and m is not None:
             ahead = min(max(t - self.last_run_t, 0.0), s.extrapolate_s)
-            goal = {
-                "roll": (m.roll + m.roll_rate * ahead, m.roll_rate),
-                "lateral": (m.lateral + m.lateral_vel * ahead, m.lateral_vel),
-            }
+            goal = {"roll": (m.roll, m.roll_rate), "lateral": (m.lateral, m.lateral_vel)}
         else:
+            ahead = 0.0
             goal = {"roll": (0.0, 0.0), "lateral": (0.0, 0.0)}
         frac = s.engage_velocity_fraction if self.state == ENGAGING else 1.0
         cmd = {}
@@ -296,8 +294,10 @@ class BridgeCore:
         for name in AXES:
             lim: Limits = getattr(s, name)
             g, gv = goal[name]
-            g = _clamp(g, -lim.position, lim.position)
+            # the command's rate is clamped first, then extrapolated over the message gap,
+            # then the pose clamped: a wild (but plausible) rate cannot push the target
             gv = _clamp(gv, -lim.velocity, lim.velocity)
+            g = _clamp(g + gv * ahead, -lim.position, lim.position)
             cmd[name] = g
             cmd_v[name] = gv
             ax = self.axes[name]

@@ -227,7 +227,8 @@ def test_monitor_trips_on_a_nan_measurement(settings: CoreSettings) -> None:
 
 def test_commands_beyond_the_limits_are_clamped(settings: CoreSettings) -> None:
     core = BridgeCore(settings)
-    outs, _ = drive(core, 6.0, msgs_until=6.0, roll=0.95, lateral=9.0)  # inside the envelope
+    outs, _ = drive(core, 6.0, msgs_until=6.0, roll=0.95, lateral=9.0, roll_rate=9.0,
+                    lateral_vel=15.0)  # all inside the envelope, beyond the limits
     assert max(o.roll_cmd for o in outs) == settings.roll.position
     assert max(o.lateral_cmd for o in outs) == settings.lateral.position
     assert outs[-1].roll == pytest.approx(settings.roll.position, abs=1e-6)
