@@ -31,6 +31,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--duration", type=float, default=None, metavar="S", help="run length (default 60)"
     )
     p.add_argument(
+        "--record", metavar="PATH", default=None,
+        help="record the run to this .lrrun file (never overwrites an existing file)",
+    )
+    p.add_argument(
         "--motion",
         nargs="?",
         const="",
@@ -69,6 +73,10 @@ def main(args: argparse.Namespace) -> int:
         from io_devices.motion import MotionPublisher
 
         sinks.append(MotionPublisher(args.motion or None, cfg))
+    if args.record:
+        from sessions.recorder import Recorder
+
+        sinks.append(Recorder(args.record))
     outcome = run(cfg, SimClock(cfg.timing.rate_hz), source, sinks, seed=args.seed)
     summary = {
         "pilot": source.model,
@@ -82,6 +90,7 @@ def main(args: argparse.Namespace) -> int:
         "rms_ey_m": outcome.metrics["rms_ey_m"],
         "max_ey_m": outcome.metrics["max_ey_m"],
         "measurement_window_s": [cfg.timing.measurement_start_s, cfg.timing.duration_s],
+        "record": args.record,
     }
     if args.motion is not None:
         summary["motion"] = {
