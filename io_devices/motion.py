@@ -74,15 +74,19 @@ def _load_key(path: str, what: str, secret: bool) -> tuple[bytes, bytes | None]:
 class MotionPublisher(SinkBase):
     """Loop sink: one motion message per tick to the bridge at ``endpoint``.
 
-    ``hold`` once at start (the run has not begun), ``run`` every tick, ``end`` once at close.
-    Pose values of hold/end messages are the last ones sent; the bridge never moves to them.
-    CURVE keys come from ``cfg.motion`` (curve_secret_key, curve_server_key).
+    ``hold`` once at start (the run has not begun), ``run`` every tick, ``end`` once when the
+    stream stops. By default the stream stops when the run's sink is closed. With
+    ``persistent=True`` (one stream over several runs, e.g. a lab session) closing a run sends
+    ``hold`` and keeps the socket; ``shutdown()`` sends ``end`` and closes it. Pose values of
+    hold/end messages are the last ones sent; the bridge never moves to them. CURVE keys come
+    from ``cfg.motion`` (curve_secret_key, curve_server_key).
     """
 
-    def __init__(self, endpoint: str | None, cfg: Config) -> None:
+    def __init__(self, endpoint: str | None, cfg: Config, *, persistent: bool = False) -> None:
         import zmq
 
         self.cfg = cfg
+        self.persistent = persistent
         self.endpoint = endpoint or cfg.motion.endpoint
         self._terms = disturbance_rate_terms(cfg)
         self._zmq = zmq
@@ -159,6 +163,21 @@ class MotionPublisher(SinkBase):
         }
 
     def close(self, outcome: Outcome | None = None) -> None:
+        """End of a run: ``hold`` if persistent, else the end of the stream."""
+        if self._sock is None:
+            return
+        if self.persistent:
+            self._send("hold")
+            return
+        self.shutdown()
+
+    def hold(self) -> None:
+        """A ``hold`` message now (between runs of a persistent stream)."""
+        if self._sock is not None:
+            self._send("hold")
+
+    def shutdown(self) -> None:
+        """``end`` once, then close the socket (waits at most 100 ms for it to leave)."""
         if self._sock is None:
             return
         if not self._ended:

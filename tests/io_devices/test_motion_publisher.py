@@ -124,3 +124,39 @@ def test_bench_motion_runs_and_reports_both_alternatives(capsys) -> None:
     assert res["json_over_msgpack"] == pytest.approx(
         res["publish_json_us_per_tick"] / res["publish_us_per_tick"]
     )
+
+
+def test_a_persistent_stream_spans_runs_with_holds_between(cfg) -> None:
+    cfg = cfg.replace(**{"motion.send_hwm": 1000})
+    port = free_port()
+    ctx = zmq.Context()
+    sub = ctx.socket(zmq.SUB)
+    sub.setsockopt(zmq.SUBSCRIBE, b"")
+    sub.setsockopt(zmq.LINGER, 0)
+    sub.bind(f"tcp://127.0.0.1:{port}")
+    msgs: list[bytes] = []
+    done = threading.Event()
+
+    def receive() -> None:
+        deadline = time.monotonic() + 10.0
+        while not done.is_set() and time.monotonic() < deadline and len(msgs) < 46:
+            if sub.poll(5):
+                msgs.append(sub.recv())
+
+    th = threading.Thread(target=receive)
+    th.start()
+    try:
+        pub = MotionPublisher(f"tcp://127.0.0.1:{port}", cfg, persistent=True)
+        for seed in (0, 1):
+            run(cfg, SimClock(100.0), ModelPilot(cfg), [pub], seed=seed, duration_s=0.2)
+        pub.hold()
+        pub.shutdown()
+        th.join(10.0)
+    finally:
+        done.set()
+        th.join(10.0)
+        ctx.destroy(linger=0)
+    decoded = [decode(m, Envelope()) for m in msgs]
+    run_ = ["hold"] + ["run"] * 20 + ["hold"]
+    assert [m.mode for m in decoded] == run_ + run_ + ["hold", "end"]
+    assert [m.seq for m in decoded] == list(range(len(decoded)))  # one stream: seq rises on
