@@ -72,7 +72,11 @@ class Bridge:
             stderr=self._err,
         )
         self.ctx = zmq.Context()
-        self.status(timeout=15.0)
+        try:
+            self.status(timeout=15.0)
+        except BaseException:
+            self.close()  # never leave a bridge running behind a failed start
+            raise
 
     def request(self, cmd: str, timeout: float = 2.0) -> dict:
         req = self.ctx.socket(zmq.REQ)
@@ -250,8 +254,8 @@ def test_junk_never_moves_the_platform_and_udp_carries_the_pose(tmp_path: Path) 
     rx.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 21)
     rx.bind(("127.0.0.1", uport))
     rx.setblocking(False)
-    b = Bridge(tmp_path, "--platform", "udp", "--udp", f"127.0.0.1:{uport}")
     ctx = zmq.Context()
+    b = Bridge(tmp_path, "--platform", "udp", "--udp", f"127.0.0.1:{uport}")
     marks: dict[str, int] = {}
     hl = None
     try:
@@ -367,8 +371,8 @@ def test_curve_only_allowed_simulators_move_the_platform(tmp_path: Path) -> None
     paths = json.loads(made.stdout.splitlines()[-1])
     assert (keys / "allowed" / "simulator.key").is_file()
     assert oct((keys / "server.key_secret").stat().st_mode & 0o777) == "0o600"
-    b = Bridge(tmp_path, "--platform", "null", "--curve", str(keys))
     ctx = zmq.Context()
+    b = Bridge(tmp_path, "--platform", "null", "--curve", str(keys))
     s = None
     try:
         server_pub, _ = zmq.auth.load_certificate(paths["server_public"])
