@@ -43,6 +43,19 @@ def register(sub: argparse._SubParsersAction) -> None:
         metavar="N",
         help="with --realtime: SCHED_FIFO priority N for the loop (Linux, needs privilege)",
     )
+    p.add_argument(
+        "--record", metavar="PATH", default=None,
+        help="record the run to this .lrrun file (never overwrites an existing file)",
+    )
+    p.add_argument(
+        "--motion",
+        nargs="?",
+        const="",
+        default=None,
+        metavar="ENDPOINT",
+        help="stream motion cues to a bridge (default endpoint: motion.endpoint of the config, "
+        "tcp://127.0.0.1:5556); see docs/MOTION.md",
+    )
     add_config_arg(p)
     p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
     p.set_defaults(func=main)
@@ -69,6 +82,14 @@ def main(args: argparse.Namespace) -> int:
     )
     source = ModelPilot(cfg)
     sinks: list = []
+    if args.motion is not None:
+        from io_devices.motion import MotionPublisher
+
+        sinks.append(MotionPublisher(args.motion or None, cfg))
+    if args.record:
+        from sessions.recorder import Recorder
+
+        sinks.append(Recorder(args.record))
     rate = cfg.timing.rate_hz
     if args.realtime:
         from app.commands.run import warm_up
@@ -92,9 +113,14 @@ def main(args: argparse.Namespace) -> int:
         "rms_ey_m": outcome.metrics["rms_ey_m"],
         "max_ey_m": outcome.metrics["max_ey_m"],
         "measurement_window_s": [cfg.timing.measurement_start_s, cfg.timing.duration_s],
+        "record": args.record,
     }
     if args.realtime:
         summary["timing"] = outcome.timing
+    if args.motion is not None:
+        summary["motion"] = {
+            k: outcome.timing.get(k) for k in ("motion_sent", "motion_dropped", "motion_connected")
+        }
     if args.json:
         print_json(summary)
     else:
