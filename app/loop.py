@@ -230,6 +230,7 @@ def run(
     complete, reason = False, "error"
     pending: BaseException | None = None
     t_begin = time.perf_counter()
+    cpu_begin = time.thread_time()
     try:
         clock.start()
         for k in range(n):
@@ -274,7 +275,8 @@ def run(
                 if pending is None:
                     pending = exc
     elapsed = time.perf_counter() - t_begin
-    timing = {**clock.stats(), "late_ticks": late, "elapsed_s": elapsed}
+    loop_cpu = time.thread_time() - cpu_begin
+    timing = {**clock.stats(), "late_ticks": late, "elapsed_s": elapsed, "loop_cpu_s": loop_cpu}
     for s in started:
         timing.update(s.stats())
     outcome = Outcome(done, complete, reason, score.metrics(), timing)

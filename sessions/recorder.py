@@ -87,6 +87,11 @@ class Recorder(SinkBase):
         self._cols = [(name, ch.INDEX[name]) for name in run.channels]
         self._col_index = np.array([i for _, i in self._cols])
         self._index = 0
+        # A ring of block slots (the whole run, up to queue_blocks), touched now so that a
+        # block never pays for fresh memory; the writer is never lapped (on_block waits).
+        b = max(1, int(round(run.config.timing.block_s * run.timeline.rate_hz)))
+        slots = max(4, min(self._limit, -(-run.timeline.n_ticks // b)) + 2)
+        self._ring = np.ones((slots, b, ch.N_CHANNELS))
         self._thread = threading.Thread(target=self._writer, name="lrsim-recorder", daemon=True)
         self._thread.start()
 
@@ -98,7 +103,12 @@ class Recorder(SinkBase):
     def on_block(self, k0: int, rows: np.ndarray) -> None:
         if self._error is not None:
             raise RunAborted(f"recording to {self.path} failed: {self._error}")
-        self._put(("block", self._index, k0, rows[:, self._col_index].T.copy()))
+        slot = self._index % len(self._ring)
+        if self._index - self.blocks_written >= len(self._ring) - 1:
+            self._wait_writer(len(self._ring) // 2)
+        n = len(rows)
+        np.copyto(self._ring[slot, :n], rows)  # channels are picked by the writer
+        self._put(("block", self._index, k0, slot, n))
         self._index += 1
 
     def stats(self) -> dict:
@@ -148,16 +158,28 @@ class Recorder(SinkBase):
         n = len(q)
         if n > self.queue_max:
             self.queue_max = n
-        if n > self._limit and self._thread is not None and self._thread.is_alive():
-            self.stalls += 1
-            self._wake.set()
-            with self._drained:
-                self._drained.wait_for(lambda: len(q) <= self._limit // 2, timeout=5.0)
+        if n > self._limit:
+            self._wait_writer(self._limit // 2)
+
+    def _wait_writer(self, behind: int) -> None:
+        """A stalled disk: wake the writer and wait until it is at most ``behind`` blocks
+        behind (counted in the stats; nothing is dropped)."""
+        if self._thread is None or not self._thread.is_alive():
+            return
+        self.stalls += 1
+        self._wake.set()
+        with self._drained:
+            self._drained.wait_for(
+                lambda: len(self._pending) <= behind
+                and self._index - self.blocks_written <= behind,
+                timeout=5.0,
+            )
 
     def _encode(self, item: object) -> bytes:
         if isinstance(item, tuple):
-            _, index, k0, by_channel = item
-            by_channel = np.ascontiguousarray(by_channel, dtype="<f8")
+            _, index, k0, slot, n = item
+            rows = self._ring[slot, :n]
+            by_channel = np.ascontiguousarray(rows[:, self._col_index].T, dtype="<f8")
             cols = {name: by_channel[j] for j, (name, _) in enumerate(self._cols)}
             return packb(block_record(index, k0, cols))
         return packb(item)  # an event or the footer

@@ -65,6 +65,7 @@ def main(args: argparse.Namespace) -> int:
         loop = {"plain": [], "recorded": []}
         whole = {"plain": [], "recorded": []}
         cpu = {"plain": [], "recorded": []}
+        lcpu = {"plain": [], "recorded": []}
         for i in range(args.runs):
             for kind in ("plain", "recorded") if i % 2 == 0 else ("recorded", "plain"):
                 sinks = [Recorder(f"{tmp}/h{i}.lrrun")] if kind == "recorded" else []
@@ -73,23 +74,33 @@ def main(args: argparse.Namespace) -> int:
                 whole[kind].append(time.perf_counter() - t0)
                 cpu[kind].append(time.process_time() - c0)
                 loop[kind].append(out.timing["elapsed_s"])
+                lcpu[kind].append(out.timing["loop_cpu_s"])
         med = {k: statistics.median(v) for k, v in loop.items()}
         medw = {k: statistics.median(v) for k, v in whole.items()}
         medc = {k: statistics.median(v) for k, v in cpu.items()}
+        medl = {k: statistics.median(v) for k, v in lcpu.items()}
         res = {
             "ticks_per_run": n,
             "runs": args.runs,
             "loop_ticks_per_s": {k: n / v for k, v in med.items()},
             "loop_cost_pct": 100.0 * (med["recorded"] / med["plain"] - 1.0),
+            "loop_cost_pct_paired": 100.0 * (statistics.median(
+                r / p for r, p in zip(loop["recorded"], loop["plain"])) - 1.0),
             "whole_run_s": medw,
             "whole_run_cost_pct": 100.0 * (medw["recorded"] / medw["plain"] - 1.0),
+            "loop_thread_cpu_s": medl,
+            "loop_thread_cpu_cost_pct": 100.0 * (medl["recorded"] / medl["plain"] - 1.0),
             "cpu_s": medc,
             "cpu_cost_pct": 100.0 * (medc["recorded"] / medc["plain"] - 1.0),
         }
         print(f"headless, {args.runs} x 60 s RLFF runs each, medians:")
         print(f"  loop only : {n / med['plain']:>9.0f} ticks/s plain, "
               f"{n / med['recorded']:>9.0f} ticks/s recorded -> recording costs "
-              f"{res['loop_cost_pct']:+.1f} %")
+              f"{res['loop_cost_pct']:+.1f} % (median of paired runs: "
+              f"{res['loop_cost_pct_paired']:+.1f} %)")
+        print(f"  loop thread CPU: {medl['plain'] * 1e3:7.2f} ms plain, "
+              f"{medl['recorded'] * 1e3:7.2f} ms recorded -> "
+              f"{res['loop_thread_cpu_cost_pct']:+.1f} % (immune to other tenants)")
         print(f"  whole run : {medw['plain'] * 1e3:7.1f} ms plain, {medw['recorded'] * 1e3:7.1f} ms"
               f" recorded (file, fsyncs, close) -> {res['whole_run_cost_pct']:+.1f} %")
         print(f"  CPU (both threads): {medc['plain'] * 1e3:7.1f} ms plain, "
