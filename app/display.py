@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import os
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -19,6 +20,15 @@ from app.config import Config
 from app.loop import Outcome, RunAborted, RunInfo, SinkBase
 from io_devices.sdl import PUMP, EventPump, init_pygame
 from plant import channels as ch
+
+#: Observers of the still screens a session asks on (trigger, score, paused, plateau, ...):
+#: called with (screen, info) once the screen is on the window, before any key is read.
+#: For tools and tests that follow a session; a test presses keys by posting real SDL events.
+SCREEN_OBSERVERS: list[Callable[[str, dict], None]] = []
+
+#: What a trigger press is: a joystick button, a mouse click, space or Enter.
+TRIGGER_EVENTS = ("JOYBUTTONDOWN", "MOUSEBUTTONDOWN")
+TRIGGER_KEYS = ("K_SPACE", "K_RETURN", "K_KP_ENTER")
 
 
 def _pct(a: np.ndarray, q: float) -> float:
@@ -81,6 +91,45 @@ class Window:
         from scenes.overlay import draw_start
 
         return self.show(draw_start, math.inf, pump) == "key"
+
+    def ask(
+        self,
+        draw: Callable,
+        keys: dict[int, str],
+        seconds: float = math.inf,
+        *,
+        trigger: str | None = None,
+        screen: str = "",
+        info: dict | None = None,
+        pump: EventPump = PUMP,
+    ) -> str:
+        """Draw a still screen and wait for an answer: ``keys`` maps pygame key codes to
+        answers, a trigger press (joystick button, click, space, Enter, unless those keys are
+        in ``keys``) answers ``trigger`` if given; closing the window answers "quit", the end
+        of ``seconds`` "timeout". Events that arrived before the screen (keys pressed during
+        the run) are dropped first, so a stale press never answers a question."""
+        pygame = self.pygame
+        pump.pump()
+        draw(self.canvas)
+        self.flip()
+        for fn in list(SCREEN_OBSERVERS):
+            fn(screen, dict(info or {}))
+        trig_types = {getattr(pygame, n) for n in TRIGGER_EVENTS}
+        trig_keys = {getattr(pygame, n) for n in TRIGGER_KEYS}
+        end = time.perf_counter() + seconds
+        while True:
+            for e in pump.pump():
+                if e.type == pygame.QUIT:
+                    return "quit"
+                if e.type == pygame.KEYDOWN and e.key in keys:
+                    return keys[e.key]
+                if trigger is not None and (
+                    e.type in trig_types or (e.type == pygame.KEYDOWN and e.key in trig_keys)
+                ):
+                    return trigger
+            if time.perf_counter() >= end:
+                return "timeout"
+            time.sleep(0.01)
 
     def close(self) -> None:
         if self.open:

@@ -68,3 +68,59 @@ def draw_start(canvas: Canvas, prompt: str = "press the trigger to start") -> No
     canvas.fill(BACKDROP)
     canvas.text("Lateral reposition", (w / 2, h * 0.35), max(16, int(h * 0.08)), TEXT)
     canvas.text(prompt, (w / 2, h * 0.55), max(12, int(h * 0.055)), ACCENT)
+
+
+# ----------------------------------------------------------------------------- session screens
+#: The experimenter's keys, shown small at the bottom of every session screen.
+OPERATOR_KEYS = "P pause   R repeat last run   Q end session"
+HINT = (150, 165, 185)
+
+
+def _hint(canvas: Canvas, text: str) -> None:
+    canvas.text(text, (canvas.width / 2, canvas.height * 0.92), max(10, int(canvas.height * 0.035)),
+                HINT)
+
+
+def draw_trigger(canvas: Canvas, run: int, kind: str, detail: str = "",
+                 keys: str = OPERATOR_KEYS) -> None:
+    """Before each run of a session: the subject starts it with the trigger (or space)."""
+    w, h = canvas.width, canvas.height
+    canvas.fill(BACKDROP)
+    canvas.text(f"Run {run} ({kind})", (w / 2, h * 0.33), max(16, int(h * 0.08)), TEXT)
+    canvas.text(f"press the trigger / space to start run {run}", (w / 2, h * 0.52),
+                max(12, int(h * 0.055)), ACCENT)
+    if detail:
+        canvas.text(detail, (w / 2, h * 0.66), max(10, int(h * 0.04)), TEXT)
+    _hint(canvas, keys)
+
+
+def draw_run_score(canvas: Canvas, run: int, kind: str, metrics: dict, complete: bool,
+                   reason: str = "", keys: str = OPERATOR_KEYS) -> None:
+    """After each run of a session: the score (SPEC §8), or why the run ended early."""
+    if complete:
+        draw_score(canvas, metrics, title=f"Run {run} ({kind}) complete")
+    else:
+        detail = "" if reason == "stopped by operator" else "the run was aborted"
+        draw_message(canvas, reason or "the run did not complete", detail)
+        canvas.text(f"Run {run} ({kind})", (canvas.width / 2, canvas.height * 0.22),
+                    max(12, int(canvas.height * 0.06)), TEXT)
+    _hint(canvas, keys)
+
+
+def draw_paused(canvas: Canvas) -> None:
+    w, h = canvas.width, canvas.height
+    canvas.fill(BACKDROP)
+    canvas.text("Paused", (w / 2, h * 0.42), max(16, int(h * 0.1)), ACCENT)
+    canvas.text("P to continue   Q end session", (w / 2, h * 0.6), max(12, int(h * 0.05)), TEXT)
+
+
+def draw_plateau(canvas: Canvas, lines: list[str]) -> None:
+    """The training rule is met (or training hit its limit): the experimenter decides."""
+    w, h = canvas.width, canvas.height
+    canvas.fill(BACKDROP)
+    canvas.text("Training plateau?", (w / 2, h * 0.25), max(16, int(h * 0.08)), TEXT)
+    for i, line in enumerate(lines):
+        canvas.text(line, (w / 2, h * (0.4 + 0.07 * i)), max(10, int(h * 0.045)), TEXT)
+    canvas.text("Y start measurement   N continue training", (w / 2, h * 0.78),
+                max(12, int(h * 0.055)), ACCENT)
+    _hint(canvas, OPERATOR_KEYS)

@@ -1,0 +1,301 @@
+"""``lrsim run --subject ID``: a whole session in the lab, in one window.
+
+The session's decisions (which run is next, its kind and condition, the plateau rule, resume
+after a crash) are ``sessions.session.SessionRunner``'s; this module is the lab side: the
+trigger screen before each run, the run itself (``fly_run``, recorded into the session
+folder, optionally streamed to the motion bridge), the score screen after it, the
+experimenter's keys, one line per run on the terminal and the learning-curve PNG in the
+session folder, rewritten after every run.
+
+Keys on the trigger, score and plateau screens: P pause (until P again), R repeat the last
+run (it is excluded from the counts; its file stays), Q or Esc end the session (saved,
+exit 0); on the plateau screen Y starts the measurement runs and N trains on. Esc during a
+run stops that run (recorded as aborted) and the same kind of run comes next.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+from pathlib import Path
+
+from app.config import Config
+from app.errors import UsageError
+
+CURVE_PNG = "learning_curve.png"
+
+
+class Session:
+    """One sitting: the runner, the window, the motion stream and the experimenter's keys."""
+
+    def __init__(self, args: argparse.Namespace, cfg: Config) -> None:
+        from sessions.session import SessionRunner, load_protocol
+
+        self.args = args
+        self.cfg = cfg
+        protocol = load_protocol(args.protocol) if args.protocol else None
+        self.runner = SessionRunner(
+            args.data or "data",
+            args.subject,
+            protocol=protocol,
+            protocol_file=args.protocol,
+            session=args.session,
+            config=cfg,
+        )
+        self.window = None
+        self.motion = None
+
+    # ------------------------------------------------------------------ screens & keys
+    def _keys(self, **extra: str) -> dict[int, str]:
+        pg = self.window.pygame
+        keys = {pg.K_p: "pause", pg.K_r: "repeat", pg.K_q: "abort", pg.K_ESCAPE: "abort"}
+        keys.update({getattr(pg, f"K_{k}"): v for k, v in extra.items()})
+        return keys
+
+    def ask(self, screen: str, draw, seconds: float = math.inf, *, trigger: str | None = None,
+            info: dict | None = None, **extra: str) -> str:
+        """A session screen with the operator keys; P pauses it (the paused screen holds
+        until P again). Returns the answer; a closed window counts as "abort"."""
+        from scenes import overlay
+
+        keys = self._keys(**extra)
+        while True:
+            ans = self.window.ask(draw, keys, seconds, trigger=trigger, screen=screen,
+                                  info=info)
+            if ans == "pause":
+                print("  paused (P to continue, Q to end the session)", flush=True)
+                pg = self.window.pygame
+                again = self.window.ask(
+                    overlay.draw_paused,
+                    {pg.K_p: "resume", pg.K_q: "abort", pg.K_ESCAPE: "abort"},
+                    screen="paused", info=info,
+                )
+                if again != "resume":
+                    return "abort"
+                print("  resumed", flush=True)
+                if screen == "score":
+                    return "timeout"  # the score has been seen: on to the next run
+                continue
+            return "abort" if ans == "quit" else ans
+
+    # ------------------------------------------------------------------ progress
+    def progress(self, kind: str) -> str:
+        """Where the session stands, for the experimenter's line: the plateau rule while
+        training, the count of measurement runs after."""
+        r = self.runner
+        tr = r.protocol.training
+        if kind == "measurement":
+            done = len(r._counted("measurement"))
+            total = r.protocol.measurement.runs * len(r.protocol.conditions)
+            return f"measurement {done}/{total}"
+        n = len(r._counted("training"))
+        if tr.rule == "fixed":
+            return f"training {n}/{tr.runs}"
+        st = r.plateau()
+        if not st.window or n < tr.runs:
+            return f"plateau: {n}/{max(tr.runs, tr.window)} training runs"
+        verdict = "REACHED" if st.reached else ("max runs" if st.at_max else "not yet")
+        return (f"plateau: spread {st.spread:.1%} of mean {st.mean:.4f} m over the last "
+                f"{len(st.window)} (tolerance {st.tolerance:.0%}) {verdict}")
+
+    def plateau_lines(self) -> list[str]:
+        st = self.runner.plateau()
+        tr = self.runner.protocol.training
+        vals = ", ".join(f"{v:.3f}" for v in st.window)
+        if st.reached:
+            head = f"the last {len(st.window)} training runs are within {st.tolerance:.0%}"
+        else:
+            head = f"{st.training_runs} training runs (max {tr.max_runs}) without a plateau"
+        lines = [head]
+        if st.window:
+            lines.append(f"RMS(e_y) [m]: {vals}")
+            lines.append(f"mean {st.mean:.3f} m, spread {st.spread:.1%}")
+        return lines
+
+    def write_curve(self) -> Path | None:
+        """Rewrite the learning curve PNG of the session folder (atomically: a viewer that
+        reloads it never sees half a file)."""
+        from sessions.summary import plot_learning_curve, session_rows
+
+        r = self.runner
+        try:
+            rows, _ = session_rows(r.dir)
+        except UsageError:
+            return None
+        out = r.dir / CURVE_PNG
+        tmp = r.dir / f".{CURVE_PNG[:-4]}.tmp{os.getpid()}.png"
+        plot_learning_curve(rows, tmp, title=f"sub-{r.subject} ses-{r.session:02d}")
+        os.replace(tmp, out)
+        return out
+
+    # ------------------------------------------------------------------ one run
+    def make_source(self, plan):
+        from app.commands.run import make_source
+
+        c = plan.condition
+        return make_source(
+            plan.config,
+            c.input,
+            pilot=c.pilot if c.input == "model" else None,
+            joystick=self.args.joystick,
+            axis=self.args.axis,
+            invert=self.args.invert,
+        )
+
+    def fly(self, source, expected: int):
+        """The ``fly(plan, path)`` for ``SessionRunner.fly_next``: the lab run, recorded."""
+        from app.clock import WallClock
+        from app.commands.run import fly_run
+        from sessions.recorder import Recorder
+
+        def fly(plan, path):
+            if plan.number != expected:  # the runner's plan changed under us: never guess
+                raise RuntimeError(f"planned run {expected}, runner gave {plan.number}")
+            c = plan.condition
+            meta = {**plan.meta, "input": c.input,
+                    "pilot": c.pilot if c.input == "model" else None}
+            rec = Recorder(path, meta)
+            pc = plan.config
+            clock = WallClock(pc.timing.rate_hz, capacity=pc.timing.ticks(),
+                              realtime_priority=self.args.rt_priority)
+            return fly_run(pc, source, self.window, sinks=[rec], seed=plan.seed,
+                           show_score=False, clock=clock,
+                           before_display=[self.motion] if self.motion is not None else [])
+
+        return fly
+
+    def repeat(self) -> None:
+        last = self.runner.repeat_last()
+        if last is None:
+            print("  nothing to repeat yet", flush=True)
+        else:
+            print(f"  run {last['run']} excluded (repeated by the experimenter): "
+                  f"the next run takes its place", flush=True)
+
+    # ------------------------------------------------------------------ the session
+    def run(self) -> int:
+        from app.commands.run import open_motion, open_window
+        from scenes import overlay
+
+        r = self.runner
+        where = r.dir
+        print(f"session sub-{r.subject} ses-{r.session:02d} in {where}: protocol "
+              f"{r.protocol.name!r}, status {r.status}", flush=True)
+        if r.recovered:
+            print(f"  recovered after a crash: run(s) {', '.join(map(str, r.recovered))} "
+                  "(a torn run counts as aborted)", flush=True)
+        if r.next_plan() is None:
+            print(f"  this session is {r.status}; nothing to fly", flush=True)
+            return 0
+        self.motion = open_motion(self.args, self.cfg)
+        try:
+            self.window = open_window(self.cfg, f"lrsim sub-{r.subject} ses-{r.session:02d}")
+            ended = self._loop(overlay)
+        finally:
+            if self.window is not None:
+                self.window.close()
+            if self.motion is not None:
+                self.motion.shutdown()
+        n = len(r.runs)
+        if ended == "finished":
+            print(f"session finished: {n} runs in {where}", flush=True)
+        else:
+            print(f"session ended by the experimenter after {n} runs; saved in {where} "
+                  "(status aborted)", flush=True)
+        return 0
+
+    def _loop(self, overlay) -> str:
+        r = self.runner
+        secs = self.cfg.display.score_seconds
+        print(f"{'run':>4}  {'kind':<11} {'RMS(e_y)':>10} {'max|e_y|':>10}  outcome", flush=True)
+        while True:
+            plan = r.next_plan()
+            if plan is None:
+                self.window.show(
+                    lambda c: overlay.draw_message(c, "Session complete", "thank you"),
+                    secs, until_key=True,
+                )
+                return "finished"
+            info = {"run": plan.number, "kind": plan.kind, "condition": plan.condition.name}
+            if plan.plateau_pending:
+                lines = self.plateau_lines()
+                print("  " + "; ".join(lines) + " -- Y: start measurement, N: train on",
+                      flush=True)
+                ans = self.ask("plateau", lambda c, ls=lines: overlay.draw_plateau(c, ls),
+                               info={**info, "reached": r.plateau().reached}, y="yes", n="no")
+                if ans == "yes":
+                    r.confirm_plateau()
+                    print("  plateau confirmed by the experimenter: measurement runs follow",
+                          flush=True)
+                    continue
+                if ans == "repeat":
+                    self.repeat()
+                    continue
+                if ans == "abort":
+                    r.abort_session()
+                    return "aborted"
+                print("  training continues", flush=True)
+            cond = plan.condition
+            detail = f"condition {cond.name}" if len(r.protocol.conditions) > 1 else ""
+            print(f"  run {plan.number} ({plan.kind}, {cond.name}, input {cond.input}): "
+                  "waiting for the trigger / space", flush=True)
+            ans = self.ask(
+                "trigger",
+                lambda c, p=plan, d=detail: overlay.draw_trigger(c, p.number, p.kind, d),
+                trigger="start", info=info,
+            )
+            if ans == "abort":
+                r.abort_session()
+                return "aborted"
+            if ans == "repeat":
+                self.repeat()
+                continue
+            try:
+                source = self.make_source(plan)
+            except UsageError as exc:  # no joystick (unplugged): say so, wait, try again
+                print(f"  cannot start run {plan.number}: {exc}", flush=True)
+                ans = self.ask(
+                    "device",
+                    lambda c, m=str(exc): overlay.draw_message(
+                        c, "input device missing", m[:90]),
+                    trigger="retry", info=info,
+                )
+                if ans == "abort":
+                    r.abort_session()
+                    return "aborted"
+                continue
+            res = r.fly_next(self.fly(source, plan.number))
+            if res is None:
+                continue
+            _, entry = res
+            ok = entry["complete"]
+            outcome = "completed" if ok else f"ABORTED ({entry['reason']})"
+            print(f"{entry['run']:>4}  {entry['kind']:<11} {_m(entry['rms_ey_m'])} "
+                  f"{_m(entry['max_ey_m'])}  {outcome}   {self.progress(entry['kind'])}",
+                  flush=True)
+            self.write_curve()
+            metrics = {"rms_ey_m": _f(entry["rms_ey_m"]), "max_ey_m": _f(entry["max_ey_m"])}
+            ans = self.ask(
+                "score",
+                lambda c, e=entry, m=metrics: overlay.draw_run_score(
+                    c, e["run"], e["kind"], m, e["complete"], e["reason"]),
+                secs, trigger="next", info={**info, "complete": ok},
+            )
+            if ans == "abort":
+                r.abort_session()
+                return "aborted"
+            if ans == "repeat":
+                self.repeat()
+
+
+def _f(v) -> float:
+    return float(v) if v is not None else math.nan
+
+
+def _m(v) -> str:
+    return f"{v:>8.4f} m" if v is not None else f"{'-':>8}  "
+
+
+def run_session(args: argparse.Namespace, cfg: Config) -> int:
+    return Session(args, cfg).run()
