@@ -407,3 +407,108 @@ def test_bad_session_options_exit_2_with_one_line(argv, expect, tmp_path, capsys
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and expect in err[0]
     assert not list(tmp_path.iterdir())  # nothing was created
+
+
+STICK_PROTOCOL = """\
+name: stick
+conditions:
+  - {name: stick, input: joystick, disturbance_gain: 4.0}
+training: {rule: fixed, runs: 1}
+measurement: {runs: 1}
+"""
+
+
+def test_joystick_session_trigger_button_unplug_and_replug(tmp_path, lab, capsys):
+    """A real SDL (virtual) stick: its button is the trigger; unplugged mid-run the run is
+    aborted ("joystick lost"), the next start says the device is missing, and once it is
+    plugged back in the session goes on with it."""
+    import math
+
+    from io_devices.sdl_virtual import VirtualJoystick
+
+    proto = tmp_path / "protocol.yaml"
+    proto.write_text(STICK_PROTOCOL)
+    data = tmp_path / "data"
+    sticks = [VirtualJoystick(axes=2, buttons=2)]
+    sticks[0].set_axis(0, 0.5)
+    index = sticks[0].device_index
+
+    def press_trigger():
+        sticks[-1].set_button(0, True)
+        released = [False]
+
+        def release(events):  # the next pump has seen the press: let the button go
+            if not released[0]:
+                released[0] = True
+                sticks[-1].set_button(0, False)
+                PUMP.remove(release)
+
+        PUMP.add(release)
+
+    def unplug_later(pumps=30):
+        count = [0]
+
+        def listener(events):
+            count[0] += 1
+            if count[0] == pumps:
+                sticks[-1].detach()
+                PUMP.remove(listener)
+
+        PUMP.add(listener)
+
+    def replug():
+        vj = VirtualJoystick(axes=2, buttons=2)
+        vj.set_axis(0, 0.5)
+        sticks.append(vj)
+        post_key("K_SPACE")
+
+    script = [
+        ("trigger", lambda: (press_trigger(), unplug_later())),  # run 1: unplugged mid-run
+        ("score", None),
+        ("trigger", lambda: post_key("K_SPACE")),  # run 2: no stick -> the device screen
+        ("device", replug),                        # plugged back in: try again
+        ("trigger", press_trigger), ("score", None),  # run 2 with the stick
+        ("trigger", press_trigger), ("score", None),  # run 3, measurement: finished
+    ]
+    seen = []
+
+    def operator(screen, info):
+        seen.append((screen, info.get("run")))
+        if not script:
+            post_key("K_q")
+            return
+        want, act = script.pop(0)
+        assert screen == want, (screen, want, seen)
+        if act is not None:
+            act()
+
+    display.SCREEN_OBSERVERS.append(operator)
+    try:
+        rc = main(["run", "--subject", "J1", "--protocol", str(proto), "--data", str(data),
+                   "--config", str(lab), "--joystick", str(index)])
+    finally:
+        display.SCREEN_OBSERVERS.remove(operator)
+        for s in sticks:
+            s.detach()
+    out = capsys.readouterr().out
+    assert rc == 0 and not script, out
+    assert seen == [("trigger", 1), ("score", 1), ("trigger", 2), ("device", 2),
+                    ("trigger", 2), ("score", 2), ("trigger", 3), ("score", 3)]
+    assert f"cannot start run 2: --input joystick: no joystick {index}" in out
+    ses = session_dir(data, "J1")
+    side = yaml.safe_load((ses / "session.yaml").read_text())
+    assert side["status"] == "finished"
+    assert [(r["run"], r["kind"], r["complete"], r["reason"]) for r in side["runs"]] == [
+        (1, "training", False, "joystick lost"), (2, "training", True, "completed"),
+        (3, "measurement", True, "completed")]
+    half = 16384 / 32767 * math.radians(17.0)  # raw 16384 of 32767 (SDL), of 17 deg
+    for r in side["runs"]:
+        d = read_run(ses / r["file"])
+        assert d.run["input"] == "joystick" and d.run["pilot"] is None
+        assert d.run["joystick"] == index and d.run["axis"] == 0
+        assert d.n_ticks == r["ticks"] and (d.n_ticks == 100) == r["complete"]
+        # The stick was unplugged from inside a pump listener, between a pump and the next
+        # read (a real device changes only at a pump): that one read sees a closed stick.
+        stick = d.channels["stick"] if r["complete"] else d.channels["stick"][:-1]
+        assert np.allclose(stick, half, rtol=1e-12, atol=0)
+    assert "ABORTED (joystick lost)" in out
