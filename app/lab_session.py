@@ -198,6 +198,12 @@ class Session:
             if self.motion is not None:
                 self.motion.shutdown()
         n = len(r.runs)
+        if self.args.json:
+            from app.commands.common import print_json
+
+            print_json({"session_dir": str(where), "subject": r.subject,
+                        "session": r.session, "status": r.status, "runs": r.runs})
+            return 0
         if ended == "finished":
             print(f"session finished: {n} runs in {where}", flush=True)
         else:

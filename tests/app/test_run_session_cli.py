@@ -303,7 +303,7 @@ def test_kill9_mid_session_then_the_same_command_resumes_and_q_ends_it(tmp_path,
     data = tmp_path / "data"
     ses = session_dir(data, "P3")
     args = ["run", "--subject", "P3", "--protocol", str(proto), "--data", str(data),
-            "--config", str(lab), "--duration", "2"]
+            "--config", str(lab), "--duration", "2", "--json"]
     driver = tmp_path / "driver.py"
     driver.write_text(DRIVER)
     torn = ses / "sub-P3_ses-01_run-002.lrrun"
@@ -341,7 +341,9 @@ def test_kill9_mid_session_then_the_same_command_resumes_and_q_ends_it(tmp_path,
     out = capsys.readouterr().out
     assert not op.steps and [i["run"] for s, i in op.seen if s == "trigger"] == [3, 4]
     assert "recovered after a crash: run(s) 2" in out
-    assert "session ended by the experimenter after 3 runs" in out
+    summary = json.loads(out.strip().splitlines()[-1])
+    assert summary["status"] == "aborted" and summary["session_dir"] == str(ses)
+    assert [r["run"] for r in summary["runs"]] == [1, 2, 3]
     side = yaml.safe_load((ses / "session.yaml").read_text())
     assert side["status"] == "aborted" and side["abort_reason"] == "aborted by the experimenter"
     runs = side["runs"]
