@@ -3,6 +3,7 @@ verification); the lab's wall clock lives beside it with the same two methods.""
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 import time
@@ -129,7 +130,10 @@ class WallClock(TickRecorder):
     one counted late, until the grid is reached: simulated time is never skipped or
     stretched, and no lateness goes unrecorded. ``realtime_priority`` > 0 asks for
     SCHED_FIFO for the run (restored afterwards), which keeps wake-ups on time on a busy
-    machine.
+    machine. ``speed`` plays the grid that many times faster than real time (a replay at
+    ``--speed X``): tick k is due at start + k*dt/speed, and every time the clock hands out
+    or keeps is in run seconds (wall seconds times speed), so lateness, periods and the
+    ``wall`` channel stay comparable with a run at real time.
     """
 
     realtime = True
@@ -145,8 +149,12 @@ class WallClock(TickRecorder):
         capacity: int = 6000,
         late_threshold_s: float = 0.002,
         realtime_priority: int = 0,
+        speed: float = 1.0,
     ) -> None:
+        if not (isinstance(speed, (int, float)) and math.isfinite(speed) and speed > 0):
+            raise ValueError(f"speed {speed!r}: must be a finite number > 0")
         super().__init__(capacity)
+        self.speed = float(speed)
         self.spin_arg = spin_s
         self.spin_s = 0.001 if spin_s is None else spin_s
         self.realtime_priority = realtime_priority
@@ -174,7 +182,7 @@ class WallClock(TickRecorder):
         self._t0 = time.perf_counter()
 
     def wait(self, k: int) -> float:
-        deadline = self._t0 + k * self.dt
+        deadline = self._t0 + k * self.dt / self.speed
         clock = time.perf_counter
         left = deadline - clock()
         if left > self.spin_s:
@@ -182,7 +190,7 @@ class WallClock(TickRecorder):
         now = clock()
         while now < deadline:
             now = clock()
-        t = now - self._t0
+        t = (now - self._t0) * self.speed
         self._record(t)
         return t
 
@@ -205,6 +213,7 @@ class WallClock(TickRecorder):
         )
         return {
             "clock": "wall",
+            "speed": self.speed,
             "spin_ms": 1e3 * self.spin_s,
             "timer_slack_lowered": self.timer_slack_lowered,
             "priority": self.priority,
@@ -216,8 +225,10 @@ def timing_line(timing: dict) -> str:
     """One human line of a run's tick timing (the figures the lab quotes)."""
     if timing.get("clock") != "wall" or "mean_period_ms" not in timing:
         return f"clock {timing.get('clock', '?')}"
+    speed = timing.get("speed", 1.0)
     s = (
-        f"wall clock: mean period {timing['mean_period_ms']:.4f} ms, |period-dt| "
+        ("wall clock" if speed == 1.0 else f"wall clock x{speed:g} (run seconds)")
+        + f": mean period {timing['mean_period_ms']:.4f} ms, |period-dt| "
         f"p50 {timing['period_err_p50_ms']:.3f} ms p99 {timing['period_err_p99_ms']:.3f} ms "
         f"max {timing['period_err_max_ms']:.2f} ms, late ticks {timing.get('late_ticks', 0)}, "
         f"max lateness {timing['lateness_max_ms']:.2f} ms, CPU {timing['cpu_percent']:.1f} %"

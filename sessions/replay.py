@@ -8,7 +8,6 @@ configuration changed.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -78,18 +77,30 @@ class FrameCapture(SinkBase):
             self.n = k + 1
 
 
-def replay_run(
-    data: RunData, clock, sinks: list, *, meta: dict | None = None
-) -> Outcome:
-    """Fly a recorded run again through the loop with ``clock`` and ``sinks`` (a display
-    sink for watching, a motion publisher, a recorder, a capture for verifying)."""
-    r = data.run
-    duration = r.get("duration_s")
+def replay_duration_s(data: RunData) -> float:
+    """The run's planned length (its header), else what is on disk: a torn file's replay
+    ends early with "end of recording"."""
+    duration = data.run.get("duration_s")
     if not isinstance(duration, (int, float)) or isinstance(duration, bool) or duration <= 0:
         duration = data.n_ticks / data.rate_hz
+    return float(duration)
+
+
+def replay_run(
+    data: RunData, clock, sinks: list, *, meta: dict | None = None, config=None,
+    plant=None,
+) -> Outcome:
+    """Fly a recorded run again through the loop with ``clock`` and ``sinks`` (a display
+    sink for watching, a motion publisher, a recorder, a capture for verifying).
+
+    ``config`` defaults to the recorded one; pass one whose physics sections are the
+    recorded ones (e.g. with the local ``display`` and ``motion`` sections) to watch or
+    stream the run with this lab's settings."""
+    r = data.run
     seed = r.get("seed") if isinstance(r.get("seed"), int) else 0
     return run(
-        data.config, clock, ReplaySource(data), sinks, seed=seed, duration_s=float(duration),
+        config if config is not None else data.config, clock, ReplaySource(data), sinks,
+        seed=seed, duration_s=replay_duration_s(data), plant=plant,
         meta={"replay_of": data.path, **(meta or {})},
     )
 
@@ -181,36 +192,3 @@ def verify(path: str | Path) -> VerifyResult:
     if checksum:
         res.ok = False
     return res
-
-
-class PacedClock:
-    """A minimal real-time clock for replay at ``speed`` times real time and for
-    ``lrsim bench record`` (sleep, then spin the last millisecond). The lab's WallClock in
-    app/clock.py is the one to use once it is merged; this one has the same protocol."""
-
-    realtime = True
-
-    def __init__(self, rate_hz: float = 100.0, speed: float = 1.0, spin_s: float = 0.001):
-        if not speed > 0:
-            raise ValueError("speed must be > 0")
-        self.dt = 1.0 / rate_hz
-        self.speed = speed
-        self.spin_s = spin_s
-        self._t0 = 0.0
-        self.late = 0
-
-    def start(self) -> None:
-        self._t0 = time.perf_counter()
-
-    def wait(self, k: int) -> float:
-        due = self._t0 + k * self.dt / self.speed
-        now = time.perf_counter()
-        if due - now > self.spin_s:
-            time.sleep(due - now - self.spin_s)
-        while (now := time.perf_counter()) < due:
-            pass
-        # seconds of run time since start, as the loop's late check expects
-        return (now - self._t0) * self.speed
-
-    def stats(self) -> dict:
-        return {"clock": f"paced x{self.speed:g}"}

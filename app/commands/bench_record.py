@@ -5,8 +5,7 @@
    and whole runs (also creating the file, the header's fsync and the closing write+fsync),
    in wall time and in process CPU time (both threads; steadier on a shared machine).
 2. A short real-time run with and without recording: the p99 of the tick period (from the
-   wall channel). The real-time clock here is ``sessions.replay.PacedClock`` (sleep, then spin)
-   until the lab's WallClock is merged; then pass that one instead (see ``_realtime_clock``).
+   wall channel), both on the lab's ``WallClock`` (the clock of ``lrsim run``).
 """
 
 from __future__ import annotations
@@ -24,12 +23,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
 
 
-def _realtime_clock(rate_hz: float):
-    from sessions.replay import PacedClock
-
-    return PacedClock(rate_hz)
-
-
 def main(args: argparse.Namespace) -> int:
     import statistics
     import tempfile
@@ -37,7 +30,7 @@ def main(args: argparse.Namespace) -> int:
 
     import numpy as np
 
-    from app.clock import SimClock
+    from app.clock import SimClock, WallClock
     from app.commands.common import print_json
     from app.config import load_config
     from app.errors import UsageError
@@ -110,8 +103,8 @@ def main(args: argparse.Namespace) -> int:
             for kind in ("plain", "recorded"):
                 w = Walls()
                 sinks = [w] + ([Recorder(f"{tmp}/rt.lrrun")] if kind == "recorded" else [])
-                out = run(cfg, _realtime_clock(cfg.timing.rate_hz), ModelPilot(cfg), sinks,
-                          seed=0, duration_s=args.realtime_s)
+                clock = WallClock(cfg.timing.rate_hz, capacity=cfg.timing.ticks(args.realtime_s))
+                out = run(cfg, clock, ModelPilot(cfg), sinks, seed=0, duration_s=args.realtime_s)
                 period = np.diff(w.wall[np.isfinite(w.wall)]) * 1e3
                 rt[kind] = {
                     "p50_ms": float(np.percentile(period, 50)),
@@ -119,8 +112,8 @@ def main(args: argparse.Namespace) -> int:
                     "max_ms": float(period.max()),
                     "late_ticks": int(out.timing["late_ticks"]),
                 }
-            res["realtime"] = {"duration_s": args.realtime_s, "clock": "PacedClock", **rt}
-            print(f"real time ({args.realtime_s:g} s each, PacedClock), tick period:")
+            res["realtime"] = {"duration_s": args.realtime_s, "clock": "WallClock", **rt}
+            print(f"real time ({args.realtime_s:g} s each, WallClock), tick period:")
             for kind, r in rt.items():
                 print(f"  {kind:<9}: p50 {r['p50_ms']:.3f} ms  p99 {r['p99_ms']:.3f} ms  "
                       f"max {r['max_ms']:.3f} ms  late ticks {r['late_ticks']}")

@@ -30,7 +30,7 @@ import sys, time
 from app.loop import SinkBase, run
 from pilot_models.model_pilot import ModelPilot
 from sessions.recorder import Recorder
-from sessions.replay import PacedClock
+from app.clock import WallClock
 from sessions.session import Measurement, Protocol, SessionRunner, Training
 
 class Started(SinkBase):
@@ -41,7 +41,7 @@ class Started(SinkBase):
 r = SessionRunner(sys.argv[1], "K9", protocol=Protocol(
     training=Training(rule="fixed", runs=1), measurement=Measurement(runs=1)))
 plan = r.next_plan()
-r.fly_next(lambda plan, path: run(plan.config, PacedClock(100.0), ModelPilot(plan.config),
+r.fly_next(lambda plan, path: run(plan.config, WallClock(100.0), ModelPilot(plan.config),
            [Started(), Recorder(path, plan.meta)], seed=plan.seed, duration_s=60.0))
 """
 
