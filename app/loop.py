@@ -221,6 +221,9 @@ def run(
     read = source.read
     on_frame = [s.on_frame for s in all_sinks if _overrides(s, "on_frame")]
     on_block = [s.on_block for s in all_sinks if _overrides(s, "on_block")]
+    # load the compiled tick (numba's on-disk cache) before the clock starts, on scratch
+    # frames, so that tick 0 of a real-time run is not late by a second
+    kernel(0, cur.copy(), nxt.copy(), 0.0, params, rows.copy())
     late_limit = late_threshold_s if clock.realtime else float("inf")
     dt = timeline.dt
     late = 0
