@@ -370,15 +370,9 @@ def _png(fig) -> str:
 
 
 def _clean(obj: Any) -> Any:
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
-    if isinstance(obj, np.generic):
-        return _clean(obj.item())
-    return obj
+    from app.commands.common import json_safe
+
+    return json_safe(obj)
 
 
 def write_report(res: dict, out: str | Path, title: str = "lrsim analysis") -> dict[str, Path]:

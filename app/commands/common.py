@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from pathlib import Path
 from typing import Any
 
 from app.config import Config, load_config
@@ -24,16 +25,35 @@ def config_from_args(args: argparse.Namespace, **overrides: Any) -> Config:
     return cfg.replace(**changes) if changes else cfg
 
 
-def _clean(obj: Any) -> Any:
+def json_safe(obj: Any) -> Any:
+    """Plain JSON values: NaN and infinities become null (JSON has no word for them),
+    numpy scalars become Python numbers."""
+    if hasattr(obj, "item") and not isinstance(obj, (list, tuple, dict, str)):
+        try:
+            obj = obj.item()
+        except (TypeError, ValueError):
+            pass
     if isinstance(obj, float) and not math.isfinite(obj):
         return None
     if isinstance(obj, dict):
-        return {k: _clean(v) for k, v in obj.items()}
+        return {k: json_safe(v) for k, v in obj.items()}
     if isinstance(obj, (list, tuple)):
-        return [_clean(v) for v in obj]
+        return [json_safe(v) for v in obj]
     return obj
 
 
 def print_json(obj: Any) -> None:
     """One JSON object on one line (the last line of stdout, for scripts)."""
-    print(json.dumps(_clean(obj), separators=(",", ":")))
+    print(json.dumps(json_safe(obj), separators=(",", ":")))
+
+
+def output_dir(path: str) -> Path:
+    """The output folder of a command, created if needed (a clear error if it cannot be)."""
+    from app.errors import UsageError
+
+    out = Path(path)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"{out}: cannot create output folder: {exc.strerror}") from None
+    return out

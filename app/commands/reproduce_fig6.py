@@ -88,16 +88,12 @@ def plot(path: Path, levels, table) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from app.commands.common import config_from_args
+    from app.commands.common import config_from_args, output_dir
     from app.errors import UsageError
 
     if not (0.0 < args.step <= args.max <= 90.0):
         raise UsageError(f"--step {args.step} / --max {args.max}: need 0 < step <= max <= 90")
-    out = Path(args.out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UsageError(f"{out}: cannot create output folder: {exc.strerror}") from None
+    out = output_dir(args.out)
     cfg = config_from_args(args)
     n = int(round(args.max / args.step))
     levels = [round(i * args.step, 10) for i in range(n + 1)]

@@ -167,18 +167,14 @@ def _wrap(text: str, n: int) -> list[str]:
 
 
 def run(args: argparse.Namespace, remnant: bool, stem: str, title: str) -> int:
-    from app.commands.common import config_from_args
+    from app.commands.common import config_from_args, output_dir
     from app.errors import UsageError
 
     if not (1 <= args.na <= 12 and 1 <= args.nb <= 12):
         raise UsageError(f"--na {args.na} / --nb {args.nb}: must be within 1..12")
     if not 1 <= args.runs <= 200:
         raise UsageError(f"--runs {args.runs}: must be within 1..200")
-    out = Path(args.out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UsageError(f"{out}: cannot create output folder: {exc.strerror}") from None
+    out = output_dir(args.out)
     cfg = config_from_args(args)
     seeds = list(range(args.runs))
     rem = "with remnant" if remnant else "no remnant"
