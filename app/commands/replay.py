@@ -202,6 +202,10 @@ def main(args: argparse.Namespace) -> int:
         from io_devices.motion import MotionPublisher
 
         sinks.append(MotionPublisher(args.motion or None, cfg))
+        if args.speed != 1.0:
+            print(f"lrsim replay: note: at x{args.speed:g} the cues change {args.speed:g} times "
+                  "as fast as in the run; the bridge's limits shape the platform's motion",
+                  file=sys.stderr)
     try:
         window = open_window(cfg, f"lrsim replay {args.file}")
     except BaseException:

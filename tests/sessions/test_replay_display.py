@@ -83,20 +83,22 @@ def _pixel(img, x: float, y: float):
     return tuple(img.get_at((int(round(x)), int(round(y)))))[:3]
 
 
+@pytest.mark.parametrize("scene", ["outside", "schematic"])
 def test_replay_at_speed_20_draws_the_time_bar_and_saves_screenshots(
-    short_run, lab_yaml, tmp_path, capsys
+    short_run, lab_yaml, tmp_path, capsys, scene
 ):
     import pygame
 
     shots = tmp_path / "shots"
     rc = cli(["replay", str(short_run), "--speed", "20", "--config", str(lab_yaml),
-              "--screenshots", str(shots), "--screenshot-at", "0.75,2.5", "--json"])
+              "--scene", scene, "--screenshots", str(shots), "--screenshot-at", "0.75,2.5",
+              "--json"])
     out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
     assert rc == 0 and out["complete"] and out["reason"] == "completed"
     assert out["ticks"] == out["recorded_ticks"] == 300
     t = out["timing"]
     assert t["clock"] == "wall" and t["speed"] == 20.0 and t["ticks_timed"] == 300
-    assert t["window"] == [W, H] and t["scene"] == "outside"
+    assert t["window"] == [W, H] and t["scene"] == scene
     # drawn every 20th tick (about 100 frames a second of wall time), plus the two
     # screenshot ticks (75, 250) and the last one (299): 15 + 3
     assert t["replay_draw_every_tick"] == 20 and t["render_frames"] == 18
@@ -104,12 +106,12 @@ def test_replay_at_speed_20_draws_the_time_bar_and_saves_screenshots(
     rec = read_run(short_run).footer["metrics"]
     assert out["rms_ey_m"] == rec["rms_ey_m"] and out["max_ey_m"] == rec["max_ey_m"]
     files = sorted(p.name for p in shots.iterdir())
-    assert files == ["outside_t000.75.png", "outside_t002.50.png"]
+    assert files == [f"{scene}_t000.75.png", f"{scene}_t002.50.png"]
     bar = timebar.TimeBar(3.0, (1.0, 2.0), 0.5)
     c = RecordingCanvas(W, H)
     left, top, width, bh = bar.track(c)
     mid = top + bh / 2
-    for name, t_shot in (("outside_t000.75.png", 0.75), ("outside_t002.50.png", 2.5)):
+    for name, t_shot in zip(files, (0.75, 2.5)):
         img = pygame.image.load(str(shots / name))
         assert img.get_size() == (W, H)
         x_now = bar.x_of(c, t_shot)
