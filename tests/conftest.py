@@ -16,3 +16,20 @@ from app.config import Config, load_config  # noqa: E402
 @pytest.fixture(scope="session")
 def cfg() -> Config:
     return load_config()
+
+
+@pytest.fixture(scope="session", autouse=True)
+def compiled_kernels(cfg: Config) -> None:
+    """Compile (or load) the numba kernels once before any test, so that subprocesses under
+    test (a simulator streaming to a bridge, say) never stall for seconds compiling them on a
+    machine whose cache is cold."""
+    from app.clock import SimClock
+    from app.loop import run
+    from pilot_models.batch import simulate
+    from pilot_models.model_pilot import ModelPilot
+    from plant.task import disturbance, target
+
+    simulate(cfg, "RLFF", remnant=True, duration_s=1.0)
+    run(cfg, SimClock(), ModelPilot(cfg), [], duration_s=1.0)
+    target(0.0, cfg)
+    disturbance(0.0, cfg)
