@@ -16,6 +16,7 @@ class SimClock:
     a headless run's ``wall`` channel shows how fast it went."""
 
     realtime = False
+    speed = 1.0
 
     def __init__(self, rate_hz: float = 100.0) -> None:
         self.dt = 1.0 / rate_hz

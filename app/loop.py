@@ -81,6 +81,7 @@ class Sink(Protocol):
 
 class Clock(Protocol):
     realtime: bool
+    speed: float  # run seconds per wall second (a replay at --speed X)
 
     def start(self) -> None: ...
 
@@ -224,7 +225,8 @@ def run(
     # load the compiled tick (numba's on-disk cache) before the clock starts, on scratch
     # frames, so that tick 0 of a real-time run is not late by a second
     kernel(0, cur.copy(), nxt.copy(), 0.0, params, rows.copy())
-    late_limit = late_threshold_s if clock.realtime else float("inf")
+    # late means late on the wall: the clock speaks run seconds, so scale by its speed
+    late_limit = late_threshold_s * clock.speed if clock.realtime else float("inf")
     dt = timeline.dt
     late = 0
     k = 0

@@ -28,6 +28,7 @@ class PygameClock:
     ``tick_busy_loop`` (spins), so they can pace the very same loop."""
 
     realtime = True
+    speed = 1.0
 
     def __init__(self, rate_hz: float, busy: bool, capacity: int) -> None:
         from app.clock import TickRecorder

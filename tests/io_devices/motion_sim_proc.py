@@ -23,6 +23,7 @@ class PacedClock:
     """Tick k starts at k*dt of wall time (sleep only; good to a millisecond or so)."""
 
     realtime = True
+    speed = 1.0
 
     def __init__(self, rate_hz: float) -> None:
         self.dt = 1.0 / rate_hz
