@@ -514,3 +514,25 @@ def test_joystick_session_trigger_button_unplug_and_replug(tmp_path, lab, capsys
         stick = d.channels["stick"] if r["complete"] else d.channels["stick"][:-1]
         assert np.allclose(stick, half, rtol=1e-12, atol=0)
     assert "ABORTED (joystick lost)" in out
+
+
+def test_session_screens_say_what_to_press():
+    from scenes import overlay
+    from scenes.canvas import RecordingCanvas
+
+    def words(draw, *a) -> list[str]:
+        rec = RecordingCanvas(640, 360)
+        draw(rec, *a)
+        return [c[1] for c in rec.of("text")]
+
+    t = words(overlay.draw_trigger, 3, "measurement", "condition rlff4")
+    assert t[:3] == ["Run 3 (measurement)", "press the trigger / space to start run 3",
+                     "condition rlff4"] and t[-1] == overlay.OPERATOR_KEYS
+    s = words(overlay.draw_run_score, 4, "training", {"rms_ey_m": 0.1234, "max_ey_m": 0.5}, True)
+    assert s[0] == "Run 4 (training) complete"
+    assert "RMS error  0.12 m" in s and "max error  0.50 m" in s
+    a = words(overlay.draw_run_score, 5, "training", {}, False, "joystick lost")
+    assert a[:3] == ["joystick lost", "the run was aborted", "Run 5 (training)"]
+    p = words(overlay.draw_plateau, ["the last 5 training runs are within 10%"])
+    assert "Y start measurement   N continue training" in p
+    assert words(overlay.draw_paused)[0] == "Paused"
