@@ -30,21 +30,30 @@ class Session:
     """One sitting: the runner, the window, the motion stream and the experimenter's keys."""
 
     def __init__(self, args: argparse.Namespace, cfg: Config) -> None:
-        from sessions.session import SessionRunner, load_protocol
+        from sessions.session import SessionRunner, check_subject, load_protocol
 
         self.args = args
         self.cfg = cfg
+        from app.commands.run import open_motion
+
         protocol = load_protocol(args.protocol) if args.protocol else None
-        self.runner = SessionRunner(
-            args.data or "data",
-            args.subject,
-            protocol=protocol,
-            protocol_file=args.protocol,
-            session=args.session,
-            config=cfg,
-        )
+        check_subject(args.subject)
         self.window = None
-        self.motion = None
+        # Before the runner writes anything: a bad endpoint must not leave an empty session.
+        self.motion = open_motion(args, cfg)
+        try:
+            self.runner = SessionRunner(
+                args.data or "data",
+                args.subject,
+                protocol=protocol,
+                protocol_file=args.protocol,
+                session=args.session,
+                config=cfg,
+            )
+        except BaseException:
+            if self.motion is not None:
+                self.motion.shutdown()
+            raise
 
     # ------------------------------------------------------------------ screens & keys
     def _keys(self, **extra: str) -> dict[int, str]:
@@ -175,7 +184,7 @@ class Session:
 
     # ------------------------------------------------------------------ the session
     def run(self) -> int:
-        from app.commands.run import open_motion, open_window
+        from app.commands.run import open_window
         from scenes import overlay
 
         r = self.runner
@@ -185,11 +194,10 @@ class Session:
         if r.recovered:
             print(f"  recovered after a crash: run(s) {', '.join(map(str, r.recovered))} "
                   "(a torn run counts as aborted)", flush=True)
-        if r.next_plan() is None:
-            print(f"  this session is {r.status}; nothing to fly", flush=True)
-            return 0
-        self.motion = open_motion(self.args, self.cfg)
         try:
+            if r.next_plan() is None:
+                print(f"  this session is {r.status}; nothing to fly", flush=True)
+                return 0
             self.window = open_window(self.cfg, f"lrsim sub-{r.subject} ses-{r.session:02d}")
             ended = self._loop(overlay)
         finally:

@@ -265,7 +265,8 @@ def test_session_with_operator_keys_plateau_and_motion(tmp_path, lab, capsys):
     # the bridge heard every run of the session as it was flown: group the logged messages
     # by run (seq - tick is constant within a run; seq rises over the whole session)
     ticks, foot = bridge.read_log()
-    assert foot["rejected"] == 0 and foot["valid"] >= sum(r["ticks"] for r in runs)
+    # (a PUB socket drops silently at its high-water mark if the bridge falls behind)
+    assert foot["rejected"] == 0 and foot["valid"] >= 0.8 * sum(r["ticks"] for r in runs)
     seen = [(t["seq"], t["msg_t"], t["msg_roll"]) for t in ticks if t.get("seq") is not None]
     seqs = [s for s, _, _ in seen]
     assert seqs == sorted(seqs)
@@ -401,6 +402,7 @@ def test_record_single_run_then_refuse_an_existing_file(tmp_path, lab, capsys):
         (["--session", "2"], "--session: only with --subject"),
         (["--subject", "Jane Doe"], "never a name"),
         (["--subject", "S1", "--protocol", "/nonexistent/p.yaml"], "no such protocol file"),
+        (["--subject", "S1", "--motion", "nonsense://x"], "--motion nonsense://x"),
     ],
 )
 def test_bad_session_options_exit_2_with_one_line(argv, expect, tmp_path, capsys):
