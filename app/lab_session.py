@@ -95,10 +95,10 @@ class Session:
         r = self.runner
         tr = r.protocol.training
         if kind == "measurement":
-            done = len(r._counted("measurement"))
+            done = len(r.counted("measurement"))
             total = r.protocol.measurement.runs * len(r.protocol.conditions)
             return f"measurement {done}/{total}"
-        n = len(r._counted("training"))
+        n = len(r.counted("training"))
         if tr.rule == "fixed":
             return f"training {n}/{tr.runs}"
         st = r.plateau()

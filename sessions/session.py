@@ -329,13 +329,15 @@ class SessionRunner:
         }
 
     # ------------------------------------------------------------------ decisions
-    def _counted(self, kind: str) -> list[dict]:
+    def counted(self, kind: str) -> list[dict]:
+        """The complete, not excluded runs of a kind (training or measurement): the runs
+        that count towards the plateau and the measurement total."""
         return [r for r in self.state["runs"] if r.get("kind") == kind and r.get("complete")
                 and not r.get("excluded")]
 
     def plateau(self) -> PlateauStatus:
         tr = self.protocol.training
-        runs = self._counted("training")
+        runs = self.counted("training")
         rms = [r["rms_ey_m"] for r in runs if _num(r.get("rms_ey_m")) is not None]
         win = rms[-tr.window:] if len(rms) >= tr.window else []
         mean = sum(win) / len(win) if win else math.nan
@@ -351,11 +353,11 @@ class SessionRunner:
     def _training_done(self) -> bool:
         tr = self.protocol.training
         if tr.rule == "fixed":
-            return len(self._counted("training")) >= tr.runs
+            return len(self.counted("training")) >= tr.runs
         return bool(self.state.get("plateau") and self.state["plateau"].get("confirmed"))
 
     def _measurement_condition(self) -> Condition | None:
-        done = self._counted("measurement")
+        done = self.counted("measurement")
         per = self.protocol.measurement.runs
         for c in self.protocol.conditions:
             if sum(1 for r in done if r.get("condition") == c.name) < per:
