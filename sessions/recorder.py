@@ -92,6 +92,7 @@ class Recorder(SinkBase):
         b = max(1, int(round(run.config.timing.block_s * run.timeline.rate_hz)))
         slots = max(4, min(self._limit, -(-run.timeline.n_ticks // b)) + 2)
         self._ring = np.ones((slots, b, ch.N_CHANNELS))
+        self._slots = list(self._ring)  # one view per slot, made once
         self._thread = threading.Thread(target=self._writer, name="lrsim-recorder", daemon=True)
         self._thread.start()
 
@@ -107,7 +108,11 @@ class Recorder(SinkBase):
         if self._index - self.blocks_written >= len(self._ring) - 1:
             self._wait_writer(len(self._ring) // 2)
         n = len(rows)
-        np.copyto(self._ring[slot, :n], rows)  # channels are picked by the writer
+        dst = self._slots[slot]
+        if n == len(dst):
+            dst[...] = rows  # channels are picked by the writer
+        else:
+            dst[:n] = rows
         self._put(("block", self._index, k0, slot, n))
         self._index += 1
 
