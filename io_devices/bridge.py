@@ -280,10 +280,12 @@ class BridgeProcess:
                             self.say(f"t={t:.3f} {part}: {exc} (carrying on)")
                 if stdin_ok:
                     self._stdin()
+                out = core.step(t, results, feedback)
+                # announced after the step: a signal can land at any moment, and the step
+                # that acted on it (possibly ending the loop when parked) must not go unsaid
                 if core.stop_requested and not said_stop:
                     said_stop = True
                     self.say(f"t={t:.3f} stop requested: fading to neutral, then exiting")
-                out = core.step(t, results, feedback)
                 self.platform.command(k, time.monotonic_ns(), out)
                 feedback = self.platform.feedback()
                 if out.changed:
