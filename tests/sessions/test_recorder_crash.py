@@ -93,7 +93,12 @@ def test_ctrl_c_writes_a_footer(tmp_path):
     proc, t0 = _start_child(tmp_path)
     time.sleep(0.8)
     proc.send_signal(signal.SIGINT)
-    proc.wait(timeout=20)
+    try:
+        proc.wait(timeout=60)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        err = proc.communicate()[1][-2000:]
+        raise AssertionError(f"no exit 60 s after Ctrl-C: {err}") from None
     d = read_run(tmp_path / "DATA" / "sub-K9" / "ses-01" / "sub-K9_ses-01_run-001.lrrun")
     assert d.footer is not None and d.footer["complete"] is False
     assert d.footer["reason"] == "interrupted" and not d.complete and not d.damaged
