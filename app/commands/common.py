@@ -57,3 +57,21 @@ def output_dir(path: str) -> Path:
     except OSError as exc:
         raise UsageError(f"{out}: cannot create output folder: {exc.strerror}") from None
     return out
+
+
+def add_motion_arg(p: argparse.ArgumentParser, what: str = "stream motion cues") -> None:
+    """``--motion [ENDPOINT]``: the same option on headless, run and replay."""
+    p.add_argument(
+        "--motion",
+        nargs="?",
+        const="",
+        default=None,
+        metavar="ENDPOINT",
+        help=f"{what} to a bridge (default endpoint: motion.endpoint of the config, "
+        "tcp://127.0.0.1:5556); see docs/MOTION.md",
+    )
+
+
+def motion_counts(timing: dict) -> dict:
+    """What the motion publisher reported about a run (for the JSON summaries)."""
+    return {k: timing.get(k) for k in ("motion_sent", "motion_dropped", "motion_connected")}

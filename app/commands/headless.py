@@ -4,7 +4,13 @@ from __future__ import annotations
 
 import argparse
 
-from app.commands.common import add_config_arg, config_from_args, print_json
+from app.commands.common import (
+    add_config_arg,
+    add_motion_arg,
+    config_from_args,
+    motion_counts,
+    print_json,
+)
 
 PILOTS = ("FB", "RFF", "LFF", "RLFF")
 
@@ -47,15 +53,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--record", metavar="PATH", default=None,
         help="record the run to this .lrrun file (never overwrites an existing file)",
     )
-    p.add_argument(
-        "--motion",
-        nargs="?",
-        const="",
-        default=None,
-        metavar="ENDPOINT",
-        help="stream motion cues to a bridge (default endpoint: motion.endpoint of the config, "
-        "tcp://127.0.0.1:5556); see docs/MOTION.md",
-    )
+    add_motion_arg(p)
     add_config_arg(p)
     p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
     p.set_defaults(func=main)
@@ -118,9 +116,7 @@ def main(args: argparse.Namespace) -> int:
     if args.realtime:
         summary["timing"] = outcome.timing
     if args.motion is not None:
-        summary["motion"] = {
-            k: outcome.timing.get(k) for k in ("motion_sent", "motion_dropped", "motion_connected")
-        }
+        summary["motion"] = motion_counts(outcome.timing)
     if args.json:
         print_json(summary)
     else:

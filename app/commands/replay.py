@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 import math
 
-from app.commands.common import add_config_arg, print_json
+from app.commands.common import add_config_arg, add_motion_arg, motion_counts, print_json
 
 #: Endings of a watched replay that are not failures.
 CLEAN_ENDINGS = ("completed", "stopped by operator", "end of recording")
@@ -43,11 +43,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--screenshot-at", metavar="S[,S...]", default="17",
         help="run times of the screenshots (default 17)",
     )
-    p.add_argument(
-        "--motion", nargs="?", const="", default=None, metavar="ENDPOINT",
-        help="re-stream the motion cues to a bridge (default endpoint: motion.endpoint of the "
-        "config, tcp://127.0.0.1:5556); see docs/MOTION.md",
-    )
+    add_motion_arg(p, "re-stream the motion cues")
     add_config_arg(p)
     p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
     p.set_defaults(func=main)
@@ -228,9 +224,7 @@ def main(args: argparse.Namespace) -> int:
         "timing": outcome.timing,
     }
     if args.motion is not None:
-        summary["motion"] = {
-            k: outcome.timing.get(k) for k in ("motion_sent", "motion_dropped", "motion_connected")
-        }
+        summary["motion"] = motion_counts(outcome.timing)
     if args.json:
         print_json(summary)
     else:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import argparse
 
-from app.commands.common import add_config_arg, config_from_args, print_json
+from app.commands.common import add_config_arg, add_motion_arg, config_from_args, print_json
 
 PILOTS = ("FB", "RFF", "LFF", "RLFF")
 INPUTS = ("joystick", "keyboard", "mouse", "model")
@@ -63,15 +63,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         default=None,
         help="record the run to this .lrrun file (an existing file is refused, never overwritten)",
     )
-    p.add_argument(
-        "--motion",
-        nargs="?",
-        const="",
-        default=None,
-        metavar="ENDPOINT",
-        help="stream motion cues to a bridge (default endpoint: motion.endpoint of the config, "
-        "tcp://127.0.0.1:5556); one stream for a whole session; see docs/MOTION.md",
-    )
+    add_motion_arg(p, "stream motion cues (one stream for a whole session)")
     s = p.add_argument_group(
         "session",
         "with --subject: a whole session of a subject (protocol: training until the plateau, "
