@@ -104,6 +104,10 @@ class JoystickSource:
             self._open()
 
     def read(self, frame: np.ndarray) -> float:
+        # pump SDL right before reading: the axis is then microseconds old, not the ~8 ms
+        # since the display's pump after the previous frame (the listeners still get every
+        # event, an unplug included)
+        self._pump.pump()
         if self._lost:
             raise RunAborted("joystick lost")
         return self.mapping.axis_to_deflection(

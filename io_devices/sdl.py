@@ -1,11 +1,12 @@
 """pygame/SDL start-up and the one event pump of a lab run.
 
 Environment hints must be set before SDL's subsystems start, so every lab module goes
-through ``init_pygame``. The pygame event queue is drained in exactly one place per tick:
-``EventPump.pump``, called by the display sink after it has drawn the frame (``app.display``),
-or by ``lrsim devices --watch`` when there is no window. Device state that sources read
-(``Joystick.get_axis``, ``key.get_pressed``, ``mouse.get_pos``) is what SDL saw at that
-pump; listeners (the joystick source's unplug watch) get every event of it.
+through ``init_pygame``. The pygame event queue is drained only through ``EventPump.pump``:
+by the joystick source right before it reads the axis, by the display sink after it has
+drawn the frame (``app.display``), or by ``lrsim devices --watch`` when there is no window.
+Device state that sources read (``Joystick.get_axis``, ``key.get_pressed``,
+``mouse.get_pos``) is what SDL saw at the last pump; listeners (the joystick source's unplug
+watch, the display's keys) get every event of it.
 """
 
 from __future__ import annotations
