@@ -242,6 +242,10 @@ class BridgeCore:
                 self._rejects.append(t)
                 self.consecutive_run = 0
                 continue
+            if t - self.last_valid_t > s.stale_s:
+                # a silence breaks the run of messages: N in a row means N from one live
+                # stream, not 9 from a simulator that died and 1 from its successor
+                self.consecutive_run = 0
             self.last_valid_t = t
             if r.mode == "run":
                 self.consecutive_run += 1

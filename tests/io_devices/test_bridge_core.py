@@ -260,3 +260,18 @@ def test_pose_is_continuous_through_every_transition(settings: CoreSettings) -> 
     for s in (ENGAGING, TRACKING, FADING, PARKED):
         assert s in states
     check_limits(outs, settings)
+
+
+def test_engage_needs_n_run_messages_from_one_live_stream(settings: CoreSettings) -> None:
+    """Nine run messages, a silence longer than the stale gap (the simulator died), then one
+    message from a new one: that is one message of a live stream, not ten."""
+    core = BridgeCore(settings)
+    dt = settings.dt
+    n = settings.engage_messages
+    for i in range(n - 1):
+        core.step(2 * i * dt, [run_msg(i)], None)
+    t = 2 * (n - 1) * dt + settings.stale_s + 0.5
+    assert core.step(t, [run_msg(100)], None).state == PARKED
+    for i in range(1, n - 1):
+        assert core.step(t + 2 * i * dt, [run_msg(100 + i)], None).state == PARKED
+    assert core.step(t + 2 * (n - 1) * dt, [run_msg(100 + n - 1)], None).state == ENGAGING
