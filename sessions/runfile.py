@@ -340,6 +340,13 @@ def read_run(path: str | Path) -> RunData:
         raise RunFileError(f"{p}: not an lrsim run file v{VERSION}: {problem}")
 
     names = list(header["channels"])
+    # No tick can lie beyond the run's length, nor beyond what the bytes could hold (8 bytes
+    # per sample): tick0 is outside the checksum, and a flipped bit there must not make the
+    # reader allocate terabytes of NaN.
+    max_ticks = len(buf) // SAMPLE.itemsize
+    n_hdr = header.get("run", {}).get("n_ticks") if isinstance(header.get("run"), dict) else None
+    if _is_int(n_hdr) and 0 <= n_hdr < max_ticks:
+        max_ticks = n_hdr
     notes: list[str] = []
     events: list[dict] = []
     footer: dict | None = None
@@ -372,6 +379,8 @@ def read_run(path: str | Path) -> RunData:
                 continue
             elif rec["kind"] == "block":
                 why = _check_block(rec, names)
+                if not why and rec["tick0"] + rec["n"] > max_ticks:
+                    why = f"ticks {rec['tick0']}.. beyond the run's {max_ticks}"
                 if why:
                     err = f"a bad block ({why})"
                 else:

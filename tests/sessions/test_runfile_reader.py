@@ -146,3 +146,26 @@ def test_not_a_run_file(tmp_path):
     p.write_bytes(msgpack.packb({"kind": "header", "format": "other"}))
     with pytest.raises(RunFileError, match="not an lrsim run file"):
         read_run(p)
+
+
+def test_a_corrupt_tick0_is_a_bad_block_not_a_huge_allocation(tmp_path, cfg):
+    """tick0 is outside the block's checksum: a flipped high bit must not make the reader
+    NaN-fill 2**40 ticks (MemoryError) — the block is skipped, the rest is kept."""
+    from sessions.runfile import packb
+
+    path = tmp_path / "r.lrrun"
+    run(cfg, SimClock(), ModelPilot(cfg), [Recorder(path)], duration_s=3.0)
+    with open(path, "rb") as f:
+        recs = list(msgpack.Unpacker(f, raw=False))
+    blocks = [r for r in recs if r["kind"] == "block"]
+    victim = blocks[2]
+    k0, n = victim["tick0"], victim["n"]
+    victim["tick0"] = k0 + (1 << 40)
+    bad = tmp_path / "bad.lrrun"
+    bad.write_bytes(b"".join(packb(r) for r in recs))
+    d = read_run(bad)
+    assert d.damaged and not d.complete and d.n_ticks == 300
+    assert any("beyond the run's 300" in s for s in d.notes), d.notes
+    assert np.isnan(d.channels["y"][k0 : k0 + n]).all()
+    good = read_run(path)
+    assert np.array_equal(d.channels["y"][k0 + n :], good.channels["y"][k0 + n :])
