@@ -33,6 +33,9 @@ class Recorder(SinkBase):
     ``meta`` goes into the header's ``run`` map (subject, session, run number, kind, ...).
     """
 
+    #: How long one wait for a stalled writer lasts (then it is counted again).
+    stall_wait_s = 5.0
+
     def __init__(
         self,
         path: str | Path,
@@ -105,7 +108,14 @@ class Recorder(SinkBase):
         if self._error is not None:
             raise RunAborted(f"recording to {self.path} failed: {self._error}")
         slot = self._index % len(self._ring)
-        if self._index - self.blocks_written >= len(self._ring) - 1:
+        # Never lap the writer: a slot it has not written yet would be written later with
+        # this block's samples under the old block's tick0 (and a valid CRC). A stalled disk
+        # stalls the loop (late ticks are counted), it never corrupts the file.
+        while self._index - self.blocks_written >= len(self._ring) - 1:
+            if self._error is not None:
+                raise RunAborted(f"recording to {self.path} failed: {self._error}")
+            if self._thread is None or not self._thread.is_alive():
+                raise RunAborted(f"recording to {self.path} failed: the writer stopped")
             self._wait_writer(len(self._ring) // 2)
         n = len(rows)
         dst = self._slots[slot]
@@ -175,9 +185,9 @@ class Recorder(SinkBase):
         self._wake.set()
         with self._drained:
             self._drained.wait_for(
-                lambda: len(self._pending) <= behind
-                and self._index - self.blocks_written <= behind,
-                timeout=5.0,
+                lambda: self._error is not None
+                or (len(self._pending) <= behind and self._index - self.blocks_written <= behind),
+                timeout=self.stall_wait_s,
             )
 
     def _encode(self, item: object) -> bytes:

@@ -19,6 +19,7 @@ from app.cli import main as cli
 from app.clock import SimClock
 from app.loop import RunAborted, run
 from pilot_models.model_pilot import ModelPilot
+from plant import channels as ch
 from sessions.recorder import Recorder
 from sessions.runfile import read_run
 from sessions.session import SessionRunner
@@ -161,3 +162,44 @@ def test_headless_record_round_trip(tmp_path, capsys):
     d = read_run(path)
     assert d.complete and d.n_ticks == 600 and d.run["pilot"] == "FB" and d.run["seed"] == 4
     assert d.config.timing.duration_s == 6.0
+
+
+class StallingRecorder(Recorder):
+    """A disk that stalls for a second on the first block (longer than one stall wait)."""
+
+    stall_wait_s = 0.02
+
+    def __init__(self, *a, **kw):
+        super().__init__(*a, **kw)
+        self._stalled = False
+
+    def _encode(self, item):
+        if isinstance(item, tuple) and not self._stalled:
+            self._stalled = True
+            time.sleep(1.0)
+        return super()._encode(item)
+
+
+def test_a_stalled_disk_never_lets_the_loop_overwrite_an_unwritten_block(tmp_path, cfg):
+    """The ring of block slots is small (queue_blocks=2: 4 slots, 6 blocks): while the writer
+    is stuck on block 0, the loop must wait for it, however long, rather than copy block 4
+    into block 0's slot (which the writer would then write, with a valid CRC, as block 0)."""
+    from app.loop import SinkBase
+
+    class Capture(SinkBase):
+        def __init__(self):
+            self.frames = []
+
+        def on_frame(self, k, frame):
+            self.frames.append(frame.copy())
+
+    path = tmp_path / "r.lrrun"
+    cap = Capture()
+    rec = StallingRecorder(path, queue_blocks=2)
+    run(cfg, SimClock(), ModelPilot(cfg), [cap, rec], seed=3, duration_s=3.0)
+    assert len(rec._ring) == 4 and rec.stalls >= 1
+    frames = np.array(cap.frames)
+    d = read_run(path)
+    assert d.complete and d.n_ticks == 300 == len(frames)
+    for name, arr in d.channels.items():
+        assert np.array_equal(arr, frames[:, ch.INDEX[name]]), name
