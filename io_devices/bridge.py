@@ -108,7 +108,7 @@ class BridgeProcess:
         insecure: bool = False,
         log_path: str | None = None,
         max_seconds: float | None = None,
-        err: IO[str] = sys.stderr,
+        err: IO[str] | None = sys.stderr,
     ) -> None:
         import zmq
 
@@ -228,7 +228,14 @@ class BridgeProcess:
         }
 
     def say(self, text: str) -> None:
-        print(f"lrsim bridge: {text}", file=self.err, flush=True)
+        """A line for the operator; a closed terminal or pipe (EPIPE, EIO) must never stop
+        the loop that fades the platform, so a failing stderr is dropped."""
+        if self.err is None:
+            return
+        try:
+            print(f"lrsim bridge: {text}", file=self.err, flush=True)
+        except (OSError, ValueError):
+            self.err = None
 
     def run(self) -> int:
         import zmq
@@ -373,7 +380,10 @@ class BridgeProcess:
         except (OSError, ValueError):
             return
         if ready:
-            line = sys.stdin.readline().strip().lower()
+            try:
+                line = sys.stdin.readline().strip().lower()
+            except (OSError, ValueError):  # the terminal went away (EIO)
+                return
             if line in ("r", "reset"):
                 ok, text = self.core.reset()
                 self.say(f"operator reset: {text}")

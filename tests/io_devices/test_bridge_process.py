@@ -506,3 +506,58 @@ def test_sigint_while_parked_exits_0_at_once(tmp_path: Path) -> None:
     head, ticks, foot = b.read_log()
     assert foot["state"] == "PARKED" and all(r["roll"] == 0.0 for r in ticks)
     assert "stop requested" in b.stderr()
+
+
+class _DeadStderr:
+    """The operator's terminal or pipe is gone: every write fails with EPIPE."""
+
+    def write(self, s: str) -> int:
+        raise BrokenPipeError(32, "Broken pipe")
+
+    def flush(self) -> None:
+        raise BrokenPipeError(32, "Broken pipe")
+
+
+def test_a_dead_stderr_never_stops_the_fade(tmp_path: Path) -> None:
+    """Engage with stderr broken (each state change is announced on it), then stop: the loop
+    keeps commanding the platform through the fade and parks, exit 0."""
+    import threading
+
+    from io_devices.bridge import BridgeProcess
+
+    cfg = load_config(None).replace(**{
+        "bridge.endpoint": f"tcp://127.0.0.1:{free_port()}",
+        "bridge.control": f"tcp://127.0.0.1:{free_port()}",
+        "bridge.platform": "null",
+        "bridge.stale_ms": 300.0,
+        "bridge.max_age_ms": 250.0,
+    })
+    log = tmp_path / "b.jsonl"
+    bp = BridgeProcess(cfg.bridge, log_path=str(log), max_seconds=2.0, err=_DeadStderr())
+    ctx = zmq.Context()
+    stop = threading.Event()
+
+    def publish() -> None:
+        pub = ctx.socket(zmq.PUB)
+        pub.setsockopt(zmq.LINGER, 0)
+        pub.connect(cfg.bridge.endpoint)
+        seq = 0
+        while not stop.is_set():
+            pub.send(_valid(seq, roll=0.05, lateral=0.1))
+            seq += 1
+            time.sleep(0.01)
+        pub.close()
+
+    th = threading.Thread(target=publish, daemon=True)
+    th.start()
+    try:
+        assert bp.run() == 0
+    finally:
+        stop.set()
+        th.join(5)
+        ctx.destroy(linger=0)
+    lines = [json.loads(x) for x in log.read_text().splitlines()]
+    states = runs_of([r["state"] for r in lines if r["kind"] == "tick"])
+    assert "ENGAGING" in states and states[-1] == "PARKED"
+    assert lines[-1]["kind"] == "footer" and lines[-1]["state"] == "PARKED"
+
