@@ -246,7 +246,11 @@ class BridgeProcess:
             # every signal only asks for the fade; a second one does not cut it short
             core.request_stop()
 
-        old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        # SIGHUP too: a closed terminal or a dropped ssh session must fade, not kill mid-run
+        sigs = [signal.SIGINT, signal.SIGTERM]
+        if hasattr(signal, "SIGHUP"):
+            sigs.append(signal.SIGHUP)
+        old = {s: signal.signal(s, on_signal) for s in sigs}
         if self._log:
             self._write(self.header())
         self.say(

@@ -561,3 +561,15 @@ def test_a_dead_stderr_never_stops_the_fade(tmp_path: Path) -> None:
     assert "ENGAGING" in states and states[-1] == "PARKED"
     assert lines[-1]["kind"] == "footer" and lines[-1]["state"] == "PARKED"
 
+
+def test_sighup_fades_like_sigterm(tmp_path: Path) -> None:
+    """A hangup (terminal closed, ssh dropped) asks for the fade; it does not kill the bridge."""
+    b = Bridge(tmp_path, "--platform", "null")
+    try:
+        b.proc.send_signal(signal.SIGHUP)
+        assert b.proc.wait(10) == 0
+    finally:
+        b.close()
+    head, ticks, foot = b.read_log()
+    assert foot is not None and foot["state"] == "PARKED"
+    assert "stop requested" in b.stderr()
