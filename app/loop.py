@@ -176,6 +176,20 @@ def _overrides(sink: object, hook: str) -> bool:
     return impl is not None and impl is not getattr(SinkBase, hook)
 
 
+def _tell_abort(sinks, k: int, reason: str) -> BaseException | None:
+    """The abort event to every sink. A second Ctrl-C or a failing sink here must not skip
+    the closes that follow (the recorder's pending blocks and footer); the first such
+    exception is returned to be raised after them."""
+    err: BaseException | None = None
+    for s in sinks:
+        try:
+            s.on_event(k, "abort", {"reason": reason})
+        except BaseException as exc:  # noqa: BLE001
+            if err is None:
+                err = exc
+    return err
+
+
 def run(
     config: Config,
     clock: Clock,
@@ -262,13 +276,11 @@ def run(
         complete, reason = True, "completed"
     except RunAborted as exc:
         reason = exc.reason
-        for s in all_sinks:
-            s.on_event(done, "abort", {"reason": reason})
+        pending = _tell_abort(all_sinks, done, reason)
     except KeyboardInterrupt as exc:
         reason = "interrupted"
         pending = exc
-        for s in all_sinks:
-            s.on_event(done, "abort", {"reason": reason})
+        _tell_abort(all_sinks, done, reason)
     except BaseException as exc:  # a crash still closes every sink (the recorder's footer)
         reason = f"error: {type(exc).__name__}: {exc}"
         pending = exc
@@ -283,7 +295,11 @@ def run(
     loop_cpu = time.thread_time() - cpu_begin
     timing = {**clock.stats(), "late_ticks": late, "elapsed_s": elapsed, "loop_cpu_s": loop_cpu}
     for s in started:
-        timing.update(s.stats())
+        try:
+            timing.update(s.stats())
+        except BaseException as exc:  # noqa: BLE001 - the closes below must still happen
+            if pending is None:
+                pending = exc
     outcome = Outcome(done, complete, reason, score.metrics(), timing)
     try:
         source.close()

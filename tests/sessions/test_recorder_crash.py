@@ -203,3 +203,25 @@ def test_a_stalled_disk_never_lets_the_loop_overwrite_an_unwritten_block(tmp_pat
     assert d.complete and d.n_ticks == 300 == len(frames)
     for name, arr in d.channels.items():
         assert np.array_equal(arr, frames[:, ch.INDEX[name]]), name
+
+
+def test_a_second_ctrl_c_during_the_abort_still_writes_the_run(tmp_path, cfg):
+    """Ctrl-C at tick 420, and an impatient second one while the sinks are told of the
+    abort: every tick and the footer still reach the file."""
+    from app.loop import SinkBase
+
+    class Impatient(SinkBase):
+        def on_frame(self, k, frame):
+            if k == 420:
+                raise KeyboardInterrupt
+
+        def on_event(self, k, name, data):
+            if name == "abort":
+                raise KeyboardInterrupt
+
+    path = tmp_path / "r.lrrun"
+    with pytest.raises(KeyboardInterrupt):
+        run(cfg, SimClock(), ModelPilot(cfg), [Impatient(), Recorder(path)], duration_s=10)
+    d = read_run(path)
+    assert d.footer is not None and d.footer["reason"] == "interrupted"
+    assert d.n_ticks == 420 == d.footer["ticks"]
