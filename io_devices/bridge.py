@@ -108,7 +108,7 @@ class BridgeProcess:
         insecure: bool = False,
         log_path: str | None = None,
         max_seconds: float | None = None,
-        err: IO[str] = sys.stderr,
+        err: IO[str] | None = sys.stderr,
     ) -> None:
         import zmq
 
@@ -228,7 +228,14 @@ class BridgeProcess:
         }
 
     def say(self, text: str) -> None:
-        print(f"lrsim bridge: {text}", file=self.err, flush=True)
+        """A line for the operator; a closed terminal or pipe (EPIPE, EIO) must never stop
+        the loop that fades the platform, so a failing stderr is dropped."""
+        if self.err is None:
+            return
+        try:
+            print(f"lrsim bridge: {text}", file=self.err, flush=True)
+        except (OSError, ValueError):
+            self.err = None
 
     def run(self) -> int:
         import zmq
@@ -239,7 +246,11 @@ class BridgeProcess:
             # every signal only asks for the fade; a second one does not cut it short
             core.request_stop()
 
-        old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+        # SIGHUP too: a closed terminal or a dropped ssh session must fade, not kill mid-run
+        sigs = [signal.SIGINT, signal.SIGTERM]
+        if hasattr(signal, "SIGHUP"):
+            sigs.append(signal.SIGHUP)
+        old = {s: signal.signal(s, on_signal) for s in sigs}
         if self._log:
             self._write(self.header())
         self.say(
@@ -375,7 +386,10 @@ class BridgeProcess:
         except (OSError, ValueError):
             return
         if ready:
-            line = sys.stdin.readline().strip().lower()
+            try:
+                line = sys.stdin.readline().strip().lower()
+            except (OSError, ValueError):  # the terminal went away (EIO)
+                return
             if line in ("r", "reset"):
                 ok, text = self.core.reset()
                 self.say(f"operator reset: {text}")
