@@ -269,7 +269,10 @@ class BridgeProcess:
                 now = time.monotonic()
                 if now < deadline:
                     time.sleep(deadline - now)
-                elif now - deadline > 10 * dt:  # far behind (suspended): resynchronise
+                elif now - deadline > dt:
+                    # behind by more than a tick: resynchronise instead of catching up, so
+                    # the platform never gets a burst of poses (each step stays within the
+                    # limits per tick; a stall only slows the motion down)
                     self.overruns += 1
                     t0 = now - k * dt
                 t = k * dt

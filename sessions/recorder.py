@@ -70,8 +70,8 @@ class Recorder(SinkBase):
 
     # ------------------------------------------------------------------ sink hooks
     def start(self, run: RunInfo) -> None:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
         try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
             f = open(self.path, "xb")  # exclusive: never overwrite, even in a race
         except FileExistsError:
             raise UsageError(
@@ -82,9 +82,14 @@ class Recorder(SinkBase):
         self._file = f
         header = make_header(run)
         header["run"].update(self.meta)
-        f.write(packb(header))
-        f.flush()
-        os.fsync(f.fileno())
+        try:
+            f.write(packb(header))
+            f.flush()
+            os.fsync(f.fileno())
+        except OSError as exc:  # a full or failing disk before the first tick: say so
+            f.close()
+            self._file = None
+            raise UsageError(f"{self.path}: cannot write: {exc.strerror or exc}") from None
         _fsync_dir(self.path.parent)
         self.bytes_written = f.tell()
         self._cols = [(name, ch.INDEX[name]) for name in run.channels]

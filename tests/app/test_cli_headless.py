@@ -69,6 +69,12 @@ def test_reproduce_fig6(tmp_path, cfg):
     want = metrics(simulate(cfg, "LFF", remnant=False, gain=4.0), cfg)["max_ey_m"]
     assert at4["LFF"] == pytest.approx(want, abs=1e-6)
     assert (tmp_path / "fig6.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    import matplotlib.image as mpimg
+    import numpy as np
+
+    img = (mpimg.imread(tmp_path / "fig6.png")[..., :3] * 255).round()
+    for rgb in ((31, 119, 180), (255, 127, 14), (44, 160, 44), (214, 39, 40)):  # 4 curves
+        assert np.sum(np.all(np.abs(img - rgb) < 8, axis=-1)) > 50, rgb
     assert "FB" in r.stdout and "0.27" in r.stdout
 
 

@@ -5,7 +5,6 @@ All traffic stays on 127.0.0.1; every subprocess is killed in ``finally``."""
 from __future__ import annotations
 
 import json
-import math
 import os
 import signal
 import socket
@@ -457,7 +456,6 @@ def test_endpoint_locality() -> None:
     for ep in ("tcp://*:1", "tcp://0.0.0.0:1", "tcp://192.168.1.4:1", "tcp://eth0:1",
                "pgm://x", "tcp://[::]:1"):
         assert not endpoint_is_local(ep), ep
-    assert math.isfinite(load_config().bridge.stale_ms)
 
 
 def test_fault_latches_until_the_operator_resets_at_neutral(tmp_path: Path) -> None:

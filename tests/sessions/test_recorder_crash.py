@@ -230,3 +230,17 @@ def test_a_second_ctrl_c_during_the_abort_still_writes_the_run(tmp_path, cfg):
     d = read_run(path)
     assert d.footer is not None and d.footer["reason"] == "interrupted"
     assert d.n_ticks == 420 == d.footer["ticks"]
+
+
+def test_unwritable_folder_is_one_line_exit_2(tmp_path):
+    """A recording that cannot even start is a user error (exit 2, one line), not a crash."""
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    r = subprocess.run(
+        [sys.executable, "-m", "app", "headless", "--duration", "1", "--record",
+         str(blocker / "sub" / "r.lrrun")],
+        cwd=ROOT, capture_output=True, text=True, timeout=60,
+    )
+    assert r.returncode == 2, r.stderr
+    assert "Traceback" not in r.stderr and len(r.stderr.strip().splitlines()) == 1
+    assert str(blocker / "sub") in r.stderr
