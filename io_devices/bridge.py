@@ -313,6 +313,8 @@ class BridgeProcess:
                 if self.max_seconds is not None and t >= self.max_seconds:
                     core.request_stop()
             code = 1 if core.state == "FAULT" else 0
+            if core.stop_requested and not said_stop:  # a signal after the last check
+                self.say(f"t={k * dt:.3f} stop requested: fading to neutral, then exiting")
             self.say(f"t={k * dt:.3f} parked; exiting ({core.state})")
         finally:
             for s, h in old.items():
