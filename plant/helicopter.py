@@ -162,8 +162,3 @@ class Plant:
 
     def tick(self, k: int, cur: np.ndarray, nxt: np.ndarray, stick: float) -> None:
         tick_impl(k, cur, nxt, stick, self.params)
-
-    def tick_rows(
-        self, k: int, cur: np.ndarray, nxt: np.ndarray, stick: float, rows: np.ndarray
-    ) -> None:
-        tick_rows_impl(k, cur, nxt, stick, self.params, rows)
