@@ -88,7 +88,8 @@ bridge:                   # lrsim bridge: stream -> limited platform commands (d
   rate_hz: 200.0          # the bridge's own fixed-rate loop
   engage_messages: 10     # consecutive valid "run" messages before ENGAGING
   stale_ms: 100.0         # nothing valid for this long: the stream is stale -> FADING
-  max_age_ms: 50.0        # reject messages older than this (stamp_ns, same host); 0 = off
+  max_age_ms: 50.0        # reject messages older than this (stamp_ns: simulator and bridge
+                          # on ONE host; set 0 = off for a simulator on another machine)
   max_message_bytes: 512  # ZMQ_MAXMSGSIZE: a bigger message drops its connection
   invalid_limit: 10       # this many rejected messages ...
   invalid_window_s: 1.0   # ... within this window -> FADING
