@@ -190,6 +190,21 @@ def _tell_abort(sinks, k: int, reason: str) -> BaseException | None:
     return err
 
 
+def _deliver(listeners: list, k0: int, rows: np.ndarray) -> None:
+    """Hand a block to every bulk listener, even when one of them raises (the recorder
+    must not lose a block because another sink aborted the run); the first error is
+    raised after all have had it."""
+    err: BaseException | None = None
+    for g in listeners:
+        try:
+            g(k0, rows)
+        except BaseException as exc:
+            if err is None:
+                err = exc
+    if err is not None:
+        raise err
+
+
 def run(
     config: Config,
     clock: Clock,
@@ -271,8 +286,7 @@ def run(
             done = k + 1
             if done % b == 0:
                 delivered = done
-                for g in on_block:
-                    g(done - b, rows)
+                _deliver(on_block, done - b, rows)
         complete, reason = True, "completed"
     except RunAborted as exc:
         reason = exc.reason
@@ -285,12 +299,11 @@ def run(
         reason = f"error: {type(exc).__name__}: {exc}"
         pending = exc
     if done > delivered:  # the last, short block
-        for g in on_block:
-            try:
-                g(delivered, rows[: done - delivered])
-            except BaseException as exc:
-                if pending is None:
-                    pending = exc
+        try:
+            _deliver(on_block, delivered, rows[: done - delivered])
+        except BaseException as exc:
+            if pending is None:
+                pending = exc
     elapsed = time.perf_counter() - t_begin
     loop_cpu = time.thread_time() - cpu_begin
     timing = {**clock.stats(), "late_ticks": late, "elapsed_s": elapsed, "loop_cpu_s": loop_cpu}

@@ -102,3 +102,23 @@ def test_duration_longer_than_the_timeline_keeps_hovering(cfg):
     rows = np.array(s.rows)
     assert out.ticks == 7000 and out.metrics["samples"] == 6500
     np.testing.assert_allclose(rows[6000:, ch.F_T], 0.0, atol=1e-12)
+
+
+class BlockKeeper(SinkBase):
+    def __init__(self, fail_at_k0: int | None = None):
+        self.fail_at_k0 = fail_at_k0
+        self.ticks: list[int] = []
+
+    def on_block(self, k0, rows):
+        self.ticks.extend(range(k0, k0 + len(rows)))
+        if k0 == self.fail_at_k0:
+            raise RunAborted("bulk listener aborts")
+
+
+def test_every_bulk_listener_gets_every_block_even_when_one_aborts(cfg):
+    """A sink that aborts the run in on_block must not cost the others that block."""
+    first, second = BlockKeeper(fail_at_k0=100), BlockKeeper()
+    out = run(cfg, SimClock(), ModelPilot(cfg), [first, second], duration_s=5.0)
+    assert not out.complete and out.reason == "bulk listener aborts"
+    assert second.ticks == list(range(out.ticks)) == first.ticks
+    assert out.ticks == 150  # the block 100..149 was complete when it was handed out
