@@ -138,8 +138,12 @@ class WallClock(TickRecorder):
     """
 
     realtime = True
+    #: Spin this long before a deadline at normal priority: with the timer slack lowered,
+    #: wake-ups here are mostly within 0.1-0.2 ms (worst seen 0.66 ms late over 2000 ticks,
+    #: still far below the 2 ms late threshold); 1 ms of spin cost 10 % of a core for nothing.
+    SPIN_S = 0.0005
     #: Spin this long before a deadline under SCHED_FIFO: its wake-ups are then within about
-    #: 0.1 ms here (measured), so spinning 1 ms would only burn CPU.
+    #: 0.1 ms here (measured).
     SPIN_FIFO_S = 0.0003
 
     def __init__(
@@ -157,7 +161,7 @@ class WallClock(TickRecorder):
         super().__init__(capacity)
         self.speed = float(speed)
         self.spin_arg = spin_s
-        self.spin_s = 0.001 if spin_s is None else spin_s
+        self.spin_s = self.SPIN_S if spin_s is None else spin_s
         self.realtime_priority = realtime_priority
         self._old_sched: tuple | None = None
         self.priority = "normal"
