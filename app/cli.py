@@ -5,9 +5,9 @@
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 
+from app.commands.dispatch import optional_module
 from app.errors import USER_ERRORS
 
 #: Subcommands in the order ``--help`` lists them.
@@ -37,13 +37,9 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"lrsim {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
-        try:
-            mod = importlib.import_module(f"app.commands.{name}")
-        except ModuleNotFoundError as exc:
-            if exc.name != f"app.commands.{name}":
-                raise
-            continue
-        mod.register(sub)
+        mod = optional_module(f"app.commands.{name}")
+        if mod is not None:
+            mod.register(sub)
     return parser
 
 

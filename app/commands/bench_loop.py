@@ -7,6 +7,8 @@ from __future__ import annotations
 import argparse
 import time
 
+HELP = "the loop paced by our WallClock vs pygame Clock.tick and tick_busy_loop"
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seconds", type=float, default=5.0, help="length of each run (default 5)")

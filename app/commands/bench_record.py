@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import argparse
 
+HELP = "loop speed and tick timing with and without the recorder"
+
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--runs", type=int, default=7, help="headless runs of each kind (default 7)")

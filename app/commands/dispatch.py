@@ -6,6 +6,18 @@ from __future__ import annotations
 
 import argparse
 import importlib
+from types import ModuleType
+
+
+def optional_module(name: str) -> ModuleType | None:
+    """The command module ``name``, or None when this build does not have it (an import
+    error inside a module that exists is still raised)."""
+    try:
+        return importlib.import_module(name)
+    except ModuleNotFoundError as exc:
+        if exc.name != name:
+            raise
+        return None
 
 
 def register_targets(
@@ -14,11 +26,8 @@ def register_targets(
     p = sub.add_parser(name, help=help_text)
     tsub = p.add_subparsers(dest="target", metavar="TARGET")
     for target in targets:
-        try:
-            mod = importlib.import_module(f"app.commands.{prefix}_{target}")
-        except ModuleNotFoundError as exc:
-            if exc.name != f"app.commands.{prefix}_{target}":
-                raise
+        mod = optional_module(f"app.commands.{prefix}_{target}")
+        if mod is None:
             continue
         tp = tsub.add_parser(target, help=getattr(mod, "HELP", None))
         add = getattr(mod, "add_arguments", None)
