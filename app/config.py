@@ -448,15 +448,21 @@ def load_config(path: str | Path | None = None) -> Config:
     """
     tree = _parse_yaml(default_text(), "<defaults>")
     if path is not None:
-        p = Path(path)
-        try:
-            text = p.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise ConfigError(f"{p}: no such config file") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ConfigError(f"{p}: cannot read config file: {exc}") from None
-        tree = _merge(tree, _parse_yaml(text, str(p)))
+        tree = _merge(tree, read_located(path, "config"))
     return _build(Config, tree, "")
+
+
+def read_located(path: str | Path, what: str) -> _Loc:
+    """A user's YAML file (a ``what``: config, protocol, ...) parsed with file and line
+    kept; a missing, unreadable or malformed file is a one-line ConfigError."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{p}: no such {what} file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{p}: cannot read {what} file: {exc}") from None
+    return _parse_yaml(text, str(p))
 
 
 def to_dict(obj: Any) -> Any:
@@ -491,6 +497,7 @@ where = _where
 __all__ = [
     "Located",
     "parse_located",
+    "read_located",
     "build_dataclass",
     "locate",
     "where",

@@ -124,21 +124,11 @@ def _protocol_from_loc(loc: Any) -> Protocol:
 def load_protocol(path: str | Path | None = None) -> Protocol:
     """The protocol YAML at ``path`` (defaults for anything it leaves out), validated with
     file:line errors; None gives the default protocol."""
-    from app.config import Located as _Loc
-    from app.config import parse_located as _parse_yaml
+    from app.config import read_located
 
     if path is None:
         return Protocol()
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ConfigError(f"{p}: no such protocol file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{p}: cannot read protocol file: {exc}") from None
-    loc = _parse_yaml(text, str(p))
-    assert isinstance(loc, _Loc)
-    return _protocol_from_loc(loc)
+    return _protocol_from_loc(read_located(path, "protocol"))
 
 
 def protocol_from_dict(tree: dict, file: str = "session.yaml protocol") -> Protocol:
