@@ -17,14 +17,16 @@ import numba
 from numba import njit as _njit
 
 _ROOT = Path(__file__).resolve().parent.parent
-KERNEL_SOURCES = ("plant", "pilot_models")
+#: Packages (every module) and single modules that hold kernels.
+KERNEL_SOURCES = ("plant", "pilot_models", "scenes/raster.py")
 
 
 def _digest() -> str:
     h = hashlib.sha1(numba.__version__.encode())
-    for pkg in KERNEL_SOURCES:
-        for f in sorted((_ROOT / pkg).glob("*.py")):
-            h.update(f.name.encode())
+    for src in KERNEL_SOURCES:
+        path = _ROOT / src
+        for f in sorted(path.glob("*.py")) if path.is_dir() else [path]:
+            h.update(str(f.relative_to(_ROOT)).encode())
             h.update(f.read_bytes())
     return h.hexdigest()[:16]
 

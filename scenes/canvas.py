@@ -67,17 +67,57 @@ def anchored(anchor: str, pos: Point, w: float, h: float) -> Rect:
     return (x - ox, y - oy, w, h)
 
 
+def strip_polygons(
+    canvas, origin: Point, normal: Point, edges: Sequence[float], colors: Sequence[Color]
+) -> None:
+    """``Canvas.strips`` as one polygon a strip, each cut to the canvas (for surfaces the
+    compiled fill does not take)."""
+    ox, oy = origin
+    nx, ny = normal
+    dx, dy = ny, -nx  # along the strips
+    corners = ((0.0, 0.0), (canvas.width, 0.0), (0.0, canvas.height), (canvas.width, canvas.height))
+    ups = [(x - ox) * nx + (y - oy) * ny for x, y in corners]
+    alo = [(x - ox) * dx + (y - oy) * dy for x, y in corners]
+    lo_s, hi_s = min(ups) - 2.0, max(ups) + 2.0
+    a0, a1 = min(alo) - 2.0, max(alo) + 2.0
+    bounds = [lo_s, *edges, hi_s]
+    for i, color in enumerate(colors):
+        lo, hi = max(bounds[i], lo_s), min(bounds[i + 1], hi_s)
+        if hi <= lo:
+            continue
+        canvas.polygon(
+            color,
+            [
+                (ox + a * dx + s * nx, oy + a * dy + s * ny)
+                for a, s in ((a0, lo), (a1, lo), (a1, hi), (a0, hi))
+            ],
+        )
+
+
 class Canvas(Protocol):
     width: int
     height: int
 
     def fill(self, color: Color) -> None: ...
 
+    def strips(
+        self, origin: Point, normal: Point, edges: Sequence[float], colors: Sequence[Color]
+    ) -> None:
+        """Cover the whole canvas with strips perpendicular to the unit vector ``normal``: a
+        point p is at offset s = (p - origin) . normal; strip i (colour ``colors[i]``) holds
+        edges[i-1] <= s < edges[i] for ascending ``edges``, the first strip everything below
+        edges[0] and the last everything from edges[-1] up (len(colors) = len(edges) + 1)."""
+        ...
+
     def polygon(self, color: Color, points: Sequence[Point]) -> None: ...
 
     def line(
         self, color: Color, a: Point, b: Point, width: int = 1, smooth: bool = False
     ) -> None: ...
+
+    def segments(self, color: Color, a, b) -> None:
+        """Separate one-pixel lines from a[i] to b[i]; a and b are (n, 2) arrays."""
+        ...
 
     def circle(self, color: Color, center: Point, radius: float, width: int = 0) -> None: ...
 
@@ -89,19 +129,61 @@ class Canvas(Protocol):
 
 
 class SurfaceCanvas:
-    """Draws on a pygame Surface (the window or an off-screen surface)."""
+    """Draws on a pygame Surface (the window or an off-screen surface).
 
-    def __init__(self, surface) -> None:
+    Strips and segments go straight into the pixels of a 32-bit surface through the
+    compiled fills of ``scenes.raster``; with ``compiled=False`` (or another depth) they are
+    drawn with ``pygame.draw`` alone, the same picture at a few times the cost
+    (``lrsim bench render`` measures both)."""
+
+    def __init__(self, surface, compiled: bool = True) -> None:
         import pygame
 
         self._pg = pygame
         self.surface = surface
         self.width, self.height = surface.get_size()
+        self.compiled = compiled and surface.get_bitsize() == 32
         self._fonts: dict[int, object] = {}
         self._texts: dict[tuple, object] = {}
+        self._mapped: dict[tuple, object] = {}
+        if self.compiled:
+            from scenes import raster
+
+            self._raster = raster
 
     def fill(self, color: Color) -> None:
         self.surface.fill(color)
+
+    def _pixels(self):
+        """The surface's own pixel rows as a C-contiguous (height, pitch / 4) uint32 array
+        (32-bit surfaces only); the surface stays locked while the array lives."""
+        import numpy as np
+
+        surf = self.surface
+        return np.frombuffer(surf.get_buffer(), dtype=np.uint32).reshape(-1, surf.get_pitch() // 4)
+
+    def strips(
+        self, origin: Point, normal: Point, edges: Sequence[float], colors: Sequence[Color]
+    ) -> None:
+        if len(colors) != len(edges) + 1:
+            raise ValueError(f"strips: {len(edges)} edges need {len(edges) + 1} colours")
+        if not self.compiled:
+            strip_polygons(self, origin, normal, edges, colors)
+            return
+        import numpy as np
+
+        key = tuple(colors)
+        mapped = self._mapped.get(key)
+        if mapped is None:
+            mapped = np.array([self.surface.map_rgb(c) for c in colors], dtype=np.uint32)
+            self._mapped[key] = mapped
+        px = self._pixels()
+        try:
+            self._raster.fill_strips(
+                px, self.width, origin, normal, np.asarray(edges, dtype=float), mapped
+            )
+        finally:
+            del px  # unlocks the surface
 
     def polygon(self, color: Color, points: Sequence[Point]) -> None:
         self._pg.draw.polygon(self.surface, color, [(_c(x), _c(y)) for x, y in points])
@@ -115,6 +197,17 @@ class SurfaceCanvas:
             self._pg.draw.aaline(self.surface, color, a, b)
         else:
             self._pg.draw.line(self.surface, color, a, b, width)
+
+    def segments(self, color: Color, a, b) -> None:
+        if not self.compiled:
+            for p, q in zip(a, b):
+                self.line(color, (p[0], p[1]), (q[0], q[1]))
+            return
+        px = self._pixels()
+        try:
+            self._raster.draw_segments(px, self.width, a, b, self.surface.map_rgb(color))
+        finally:
+            del px
 
     def circle(self, color: Color, center: Point, radius: float, width: int = 0) -> None:
         c = (_c(center[0]), _c(center[1]))
@@ -156,6 +249,19 @@ class RecordingCanvas:
     def fill(self, color: Color) -> None:
         self.calls.append(("fill", color))
 
+    def strips(
+        self, origin: Point, normal: Point, edges: Sequence[float], colors: Sequence[Color]
+    ) -> None:
+        self.calls.append(
+            (
+                "strips",
+                (float(origin[0]), float(origin[1])),
+                (float(normal[0]), float(normal[1])),
+                [float(e) for e in edges],
+                [tuple(c) for c in colors],
+            )
+        )
+
     def polygon(self, color: Color, points: Sequence[Point]) -> None:
         self.calls.append(("polygon", color, [(float(x), float(y)) for x, y in points]))
 
@@ -163,6 +269,10 @@ class RecordingCanvas:
         self.calls.append(
             ("line", color, (float(a[0]), float(a[1])), (float(b[0]), float(b[1])), width)
         )
+
+    def segments(self, color: Color, a, b) -> None:
+        for p, q in zip(a, b):
+            self.line(color, (p[0], p[1]), (q[0], q[1]))
 
     def circle(self, color: Color, center: Point, radius: float, width: int = 0) -> None:
         self.calls.append(

@@ -69,6 +69,12 @@ class Camera:
         zs = np.maximum(z1, 1e-6)
         return self.width / 2 + f * xc / zs, self.height / 2 - f * yc / zs, z1
 
+    def lateral_reach(self, depth: float) -> float:
+        """How far to either side of the eye (m) a point this deep ahead can be in view at
+        any roll: the window's half-diagonal seen at that depth, with 25 % to spare (the
+        pitch makes the camera depth differ a little from the depth ahead)."""
+        return 1.25 * depth * math.hypot(self.width, self.height) / 2 / self.focal_px
+
     def horizon(self, phi: float) -> tuple[tuple[float, float], tuple[float, float]]:
         """The horizon's point straight ahead and its unit direction on the screen."""
         th = math.radians(self.pitch_down_deg)
@@ -132,10 +138,14 @@ class OutsideScene:
             w = min(1.0, math.log(z / dz[0]) / math.log(dz[-1] / dz[0]))
             col = _mix(GROUND_NEAR, GROUND_FAR, w**0.8)
             self._ground_colors.append(_mix(col, (0, 0, 0), 0.06) if j % 2 else col)
+        # bottom to top: the near ground below the nearest depth line, the ground strips
+        # out to the horizon, the sky strips
+        self._strip_colors = [GROUND_NEAR, *self._ground_colors, *self._sky_colors]
         rng = np.random.default_rng(35)  # fixed: the same hills in every run
         self._hill_x = np.arange(-6000.0, 6000.0 + 1, 150.0)
         base = 35 + 30 * np.sin(self._hill_x / 900.0) + 18 * np.sin(self._hill_x / 370.0 + 1.0)
         self._hill_h = np.maximum(8.0, base + rng.uniform(-8, 8, self._hill_x.size))
+        self._hill_reach = cam.lateral_reach(self.HILL_DEPTH_M)
 
     @classmethod
     def from_config(cls, cfg: Config, width: int | None = None, height: int | None = None):
@@ -171,63 +181,35 @@ class OutsideScene:
         dx = np.concatenate([xs - half, xs + half, xs + half, xs - half]) - state.y
         hh = np.concatenate([np.zeros_like(xs), np.zeros_like(xs), hts, hts])
         sx, sy, _ = self.cam.project(dx, hh, c.pole_depth_m, state.phi)
-        n = xs.size
-        out = []
+        sx = sx.reshape(4, -1)
+        sy = sy.reshape(4, -1)
         W, H = self.cam.width, self.cam.height
-        for i in range(n):
-            px = sx[i::n]
-            py = sy[i::n]
-            if px.max() < 0 or px.min() > W or py.max() < 0 or py.min() > H:
-                continue
-            out.append((float(xs[i]), [(float(a), float(b)) for a, b in zip(px, py)]))
+        seen = (sx.max(0) >= 0) & (sx.min(0) <= W) & (sy.max(0) >= 0) & (sy.min(0) <= H)
+        out = []
+        for i in np.flatnonzero(seen).tolist():
+            out.append((float(xs[i]), list(zip(sx[:, i].tolist(), sy[:, i].tolist()))))
         return out
 
     # drawing -----------------------------------------------------------------------
-    def _band(self, canvas: Canvas, color, h0, d, n, a: float, b: float, L: float) -> None:
-        """Fill the strip between offsets a and b (px, along the up-normal n) of the
-        horizon line through h0 with direction d, reaching L px either side of h0."""
-        pts = []
-        for off, s in ((a, -L), (a, L), (b, L), (b, -L)):
-            pts.append((h0[0] + s * d[0] + off * n[0], h0[1] + s * d[1] + off * n[1]))
-        canvas.polygon(color, pts)
+    def strip_edges(self, phi: float) -> tuple[tuple[float, float], tuple[float, float], list]:
+        """The horizon point, the screen's up-normal of the horizon and the ascending offsets
+        (px along that normal) where the ground and sky strips meet: near ground at the
+        bottom (the strip edges are lines of constant depth, parallel to the horizon),
+        the horizon at 0, then hazy to deep blue sky up to 0.75 of the height."""
+        cam = self.cam
+        h0, _d = cam.horizon(phi)
+        n = (-math.sin(phi), -math.cos(phi))  # up, towards the sky
+        gx, gy, _ = cam.project(0.0, 0.0, self._depths, phi)
+        ground = ((gx - h0[0]) * n[0] + (gy - h0[1]) * n[1]).tolist()
+        k = self.SKY_BANDS
+        span = 0.75 * cam.height
+        sky = [span * (i / k) ** 1.5 for i in range(1, k)]
+        return h0, n, ground + [0.0] + sky
 
     def draw(self, canvas: Canvas, state: SceneState) -> None:
-        cam = self.cam
-        phi = state.phi
-        h0, d = cam.horizon(phi)
-        n = (-math.sin(phi), -math.cos(phi))  # up, towards the sky
-        W, H = cam.width, cam.height
-        # How far the screen reaches from h0 along n (up) and -n, and along the horizon:
-        # strips are cut to that, so no polygon is much bigger than the window.
-        corners = ((0.0, 0.0), (W, 0.0), (0.0, H), (W, H))
-        ups = [(x - h0[0]) * n[0] + (y - h0[1]) * n[1] for x, y in corners]
-        alo = [(x - h0[0]) * d[0] + (y - h0[1]) * d[1] for x, y in corners]
-        L = max(abs(v) for v in alo) + 2.0
-        top, bottom = max(ups) + 2.0, min(ups) - 2.0
-        # Sky: hazy bands from the horizon up to deep blue (the last band reaches the top).
-        k = self.SKY_BANDS
-        span = 0.75 * H
-        for i in range(k):
-            a = span * (i / k) ** 1.5
-            b = top if i == k - 1 else span * ((i + 1) / k) ** 1.5 + 1.0
-            if a > top:
-                break
-            self._band(canvas, self._sky_colors[i], h0, d, n, a - 0.5, max(b, a), L)
+        h0, n, edges = self.strip_edges(state.phi)
+        canvas.strips(h0, n, edges, self._strip_colors)
         self._hills(canvas, state)
-        # Ground: strips of constant depth (parallel to the horizon), far and hazy to near.
-        depths = self.GROUND_DEPTHS
-        gx, gy, _ = cam.project(0.0, 0.0, self._depths, phi)
-        offs = ((gx - h0[0]) * n[0] + (gy - h0[1]) * n[1]).tolist()
-        prev = 0.5
-        if bottom < 0.0:
-            for j in range(len(depths) - 1, -1, -1):
-                lo = max(offs[j], bottom)
-                self._band(canvas, self._ground_colors[j], h0, d, n, lo, prev, L)
-                prev = offs[j] + 0.5
-                if lo <= bottom:
-                    break
-            if prev - 0.5 > bottom:
-                self._band(canvas, GROUND_NEAR, h0, d, n, bottom, prev, L)
         self._grid(canvas, state)
         self._course_line(canvas, state)
         for _x, quad in self.pole_quads(state):
@@ -249,8 +231,9 @@ class OutsideScene:
         """Low hills far away (world-fixed, so they barely move): the horizon reads as
         land, not as the edge of a board."""
         xs = self._hill_x
-        near = np.abs(xs - state.y) < 2.2 * self.HILL_DEPTH_M
-        hx, hy = xs[near], self._hill_h[near]
+        i0, i1 = np.searchsorted(xs, (state.y - self._hill_reach, state.y + self._hill_reach))
+        i0, i1 = max(i0 - 1, 0), min(i1 + 1, xs.size)  # one beyond each edge of the view
+        hx, hy = xs[i0:i1], self._hill_h[i0:i1]
         if hx.size < 2:
             return
         px, py, _ = self.cam.project(hx - state.y, hy, self.HILL_DEPTH_M, state.phi)
@@ -269,14 +252,17 @@ class OutsideScene:
         far = 420.0
         ax, ay, _ = self.cam.project(dx, 0.0, near, state.phi)
         bx, by, _ = self.cam.project(dx, 0.0, far, state.phi)
-        for i in range(xs.size):
-            canvas.line(GRID, (ax[i], ay[i]), (bx[i], by[i]))
+        canvas.segments(GRID, np.column_stack([ax, ay]), np.column_stack([bx, by]))
 
     def _course_line(self, canvas: Canvas, state: SceneState) -> None:
         """A painted strip on the ground along the course, at the circles' depth."""
         c = self.course
-        xa, xb = -c.margin_m, c.distance_m + c.margin_m
         z0, z1 = c.circle_depth_m - 0.6, c.circle_depth_m + 0.6
+        reach = self.cam.lateral_reach(z1)  # cut to the view: a shorter polygon fills faster
+        xa = max(-c.margin_m, state.y - reach)
+        xb = min(c.distance_m + c.margin_m, state.y + reach)
+        if xb <= xa:
+            return
         px, py, _ = self.cam.project(
             np.array([xa, xb, xb, xa]) - state.y, 0.0, np.array([z0, z0, z1, z1]), state.phi
         )

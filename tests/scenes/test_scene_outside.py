@@ -161,3 +161,48 @@ def test_overlay_score_and_message():
     overlay.draw_score(rec, {"rms_ey_m": float("nan")})
     assert "RMS error  -" in rec.of("text")[1][1]
     assert np.isfinite(overlay.countdown_size(rec))
+
+
+def test_ground_strips_are_lines_of_constant_depth_and_the_sky_starts_at_the_horizon(scene):
+    phi = math.radians(15.0)
+    h0, n, edges = scene.strip_edges(phi)
+    assert h0 == pytest.approx(scene.cam.horizon(phi)[0])
+    assert n == pytest.approx((-math.sin(phi), -math.cos(phi)))
+    assert edges == sorted(edges) and len(scene._strip_colors) == len(edges) + 1
+    depths = scene.GROUND_DEPTHS
+    for j, z in enumerate(depths):
+        for dx in (-25.0, 0.0, 40.0):  # every ground point at depth z is on edge j
+            sx, sy = hand_project(dx, 0.0, z, phi)
+            assert (sx - h0[0]) * n[0] + (sy - h0[1]) * n[1] == pytest.approx(edges[j], abs=1e-6)
+    assert edges[len(depths)] == 0.0  # then the horizon, then the sky bands above it
+    assert all(e > 0 for e in edges[len(depths) + 1 :])
+    rec = RecordingCanvas(W, H)
+    scene.draw(rec, SceneState(phi=phi))
+    assert rec.calls[0] == ("strips", h0, n, edges, scene._strip_colors)  # drawn first
+
+
+def test_rolled_sky_and_ground_pixels(cfg):
+    """At 20 deg of roll the pixels far above and below the tilted horizon have the colour
+    of the strip their offset falls in."""
+    import pygame
+
+    from io_devices.sdl import init_pygame
+    from scenes.canvas import SurfaceCanvas
+
+    init_pygame()
+    surf = pygame.Surface((W, H), depth=32)
+    scene = make_scene("outside", cfg)
+    phi = math.radians(20.0)
+    scene.draw(SurfaceCanvas(surf), SceneState(phi=phi, y=60.0, f_t=60.0))
+    h0, n, edges = scene.strip_edges(phi)
+    d = (math.cos(phi), -math.sin(phi))
+    for along, off in ((-300.0, 150.0), (250.0, 60.0), (0.0, 120.0)):  # clear of hills
+        x = h0[0] + along * d[0] + off * n[0]
+        y = h0[1] + along * d[1] + off * n[1]
+        s = (math.floor(x) + 0.5 - h0[0]) * n[0] + (math.floor(y) + 0.5 - h0[1]) * n[1]
+        want = scene._strip_colors[int(np.searchsorted(edges, s, side="right"))]
+        assert tuple(surf.get_at((int(x), int(y))))[:3] == want
+    # well below: near, rich ground (green), between the grid lines of the course
+    x, y = h0[0] - 150 * n[0], h0[1] - 150 * n[1]
+    g = surf.get_at((int(x), int(y)))
+    assert g.g > g.r and g.g > g.b
