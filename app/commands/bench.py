@@ -6,7 +6,7 @@ import argparse
 
 from app.commands.dispatch import register_targets
 
-TARGETS = ("core", "loop", "record", "motion", "identify")
+TARGETS = ("core", "loop", "record", "motion", "identify", "render")
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -7,6 +7,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 
 def test_scripted_model_run_with_scene_and_screenshots(tmp_path):
     cfgfile = tmp_path / "lab.yaml"
@@ -31,6 +33,8 @@ def test_scripted_model_run_with_scene_and_screenshots(tmp_path):
             str(shots),
             "--screenshot-at",
             "0.5,1.2",
+            "--record",
+            str(tmp_path / "run.lrrun"),
             "--json",
         ],
         capture_output=True,
@@ -49,8 +53,30 @@ def test_scripted_model_run_with_scene_and_screenshots(tmp_path):
     assert t["window"] == [640, 360] and t["scene"] == "outside"
     files = sorted(os.listdir(shots))
     assert files == ["outside_t000.50.png", "outside_t001.20.png"]
-    for f in files:
+    # each screenshot is, pixel for pixel, the scene drawn from the recorded frame of its
+    # tick (the picture the subject saw at that moment)
+    import numpy as np
+    import pygame
+
+    from app.config import load_config
+    from app.timeline import Timeline
+    from io_devices.sdl import init_pygame
+    from scenes import make_scene
+    from scenes.canvas import SurfaceCanvas
+    from scenes.state import SceneState
+    from sessions.runfile import read_run
+
+    init_pygame()
+    frames = read_run(tmp_path / "run.lrrun").frames()
+    cfg = load_config(cfgfile)
+    tl = Timeline.from_config(cfg, 1.5)
+    scene = make_scene("outside", cfg)
+    for f, k in zip(files, (50, 120)):
         assert (shots / f).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        shot = pygame.surfarray.array3d(pygame.image.load(str(shots / f)))
+        surf = pygame.Surface((640, 360), depth=32)
+        scene.draw(SurfaceCanvas(surf), SceneState.from_frame(frames[k], tl.countdown(k / 100)))
+        np.testing.assert_array_equal(shot, pygame.surfarray.array3d(surf))
 
 
 def test_schematic_scene_in_process(capsys, tmp_path):
@@ -141,3 +167,19 @@ def test_display_drops_to_every_other_tick_when_drawing_does_not_fit(cfg):
     assert out.complete and t["draw_every"] == 2 and t["draw_every_switched_at_tick"] == 99
     assert t["render_frames"] == 100 + 30  # ticks 0-99, then the even ticks 100-158
     assert fixed.timing["draw_every"] == 2 and fixed.timing["render_frames"] == 25
+
+
+def test_bench_render_measures_both_canvases_on_the_same_frames(capsys):
+    from app.cli import main
+
+    rc = main(["bench", "render", "--seconds", "0.5", "--repeats", "1", "--json"])
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert rc == 0 and out["frames"] == 50 and out["window"] == [1280, 720]
+    assert out["bits_per_pixel"] == 32  # so the compiled fills were the ones timed
+    for kind in ("compiled", "pygame"):
+        m = out["median"][kind]
+        assert 0 < m["p50_ms"] <= m["p99_ms"] <= m["max_ms"]
+    assert out["pygame_over_compiled"]["p99_ms"] == pytest.approx(
+        out["median"]["pygame"]["p99_ms"] / out["median"]["compiled"]["p99_ms"]
+    )
+    assert main(["bench", "render", "--repeats", "0"]) == 2
