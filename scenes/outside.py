@@ -236,8 +236,12 @@ class OutsideScene:
         hx, hy = xs[i0:i1], self._hill_h[i0:i1]
         if hx.size < 2:
             return
+        # only what stands above the horizon shows (the ground is drawn before the hills):
+        # at eye height a point is on the horizon line, so that is the polygon's base
+        eye = self.cam.eye_height_m
+        hy = np.maximum(hy, eye)
         px, py, _ = self.cam.project(hx - state.y, hy, self.HILL_DEPTH_M, state.phi)
-        bx, by, _ = self.cam.project(hx[[-1, 0]] - state.y, -60.0, self.HILL_DEPTH_M, state.phi)
+        bx, by, _ = self.cam.project(hx[[-1, 0]] - state.y, eye, self.HILL_DEPTH_M, state.phi)
         pts = list(zip(px.tolist(), py.tolist())) + list(zip(bx.tolist(), by.tolist()))
         canvas.polygon(HILLS, pts)
 

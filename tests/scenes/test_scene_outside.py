@@ -196,7 +196,17 @@ def test_rolled_sky_and_ground_pixels(cfg):
     scene.draw(SurfaceCanvas(surf), SceneState(phi=phi, y=60.0, f_t=60.0))
     h0, n, edges = scene.strip_edges(phi)
     d = (math.cos(phi), -math.sin(phi))
-    for along, off in ((-300.0, 150.0), (250.0, 60.0), (0.0, 120.0)):  # clear of hills
+    # high in the sky (clear of the hills), and just below the horizon, where the far
+    # ground shows (the hills stand on the horizon, they never cover the ground)
+    spots = (
+        (-300.0, 150.0),
+        (250.0, 60.0),
+        (0.0, 120.0),
+        (-300.0, -4.0),
+        (0.0, -5.0),
+        (250.0, -6.0),
+    )
+    for along, off in spots:
         x = h0[0] + along * d[0] + off * n[0]
         y = h0[1] + along * d[1] + off * n[1]
         s = (math.floor(x) + 0.5 - h0[0]) * n[0] + (math.floor(y) + 0.5 - h0[1]) * n[1]
