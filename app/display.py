@@ -3,8 +3,9 @@ scene into it every tick (or every other tick if 100 Hz drawing does not fit).
 
 The display sink is also the one place that drains the pygame event queue, once per tick
 after drawing (``io_devices.sdl.PUMP``): Esc or closing the window stops the run
-("stopped by operator"); the joystick source hears its unplug event from the same pump.
-Inputs therefore see device state from the end of the previous tick, under 10 ms old.
+("stopped by operator"); the joystick source hears its unplug event from the same pump, the
+keyboard and mouse sources their key and pointer events. Those two therefore see the input
+as of the end of the previous tick, under 10 ms old (the joystick pumps again to read).
 """
 
 from __future__ import annotations

@@ -4,9 +4,10 @@ Environment hints must be set before SDL's subsystems start, so every lab module
 through ``init_pygame``. The pygame event queue is drained only through ``EventPump.pump``:
 by the joystick source right before it reads the axis, by the display sink after it has
 drawn the frame (``app.display``), or by ``lrsim devices --watch`` when there is no window.
-Device state that sources read (``Joystick.get_axis``, ``key.get_pressed``,
-``mouse.get_pos``) is what SDL saw at the last pump; listeners (the joystick source's unplug
-watch, the display's keys) get every event of it.
+The joystick's axis (``Joystick.get_axis``) is what SDL saw at the last pump; listeners get
+every event of it: the joystick source's unplug watch, the keyboard and mouse sources (they
+follow the arrow keys and the pointer by their events alone, so posted events drive them),
+and the display's Esc.
 """
 
 from __future__ import annotations

@@ -1,4 +1,5 @@
-"""Keyboard ramp and mouse mapping; the Esc key through the real SDL event queue."""
+"""Keyboard ramp and mouse mapping, their pump listeners; the Esc key through the real SDL
+event queue (whole keyboard and mouse runs: ``test_lab_keyboard_mouse``)."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import pytest
 from app.commands.run import fly_run, open_window
 from app.loop import SinkBase
 from io_devices.keyboard import KeyboardSource, MouseSource
+from io_devices.sdl import EventPump
 
 DEG17 = math.radians(17.0)
 
@@ -37,6 +39,21 @@ def test_keyboard_source_reads_deflection(cfg):
 def test_mouse_maps_width_to_full_travel(cfg):
     src = MouseSource(cfg, width=1281)
     assert src.axis_of(0) == -1.0 and src.axis_of(640) == 0.0 and src.axis_of(1280) == 1.0
+
+
+@pytest.mark.parametrize("make", [KeyboardSource, MouseSource])
+def test_sources_listen_until_closed(cfg, make):
+    """A closed source leaves the pump (a session makes one per run); reset listens again."""
+    pump = EventPump()
+    src = make(cfg, pump=pump)
+    assert pump._listeners == [src._on_events]
+    src.reset(0)
+    assert len(pump._listeners) == 1
+    src.close()
+    assert pump._listeners == []
+    src.reset(1)
+    assert pump._listeners == [src._on_events]
+    src.close()
 
 
 class PressEsc(SinkBase):
