@@ -1,9 +1,11 @@
 """The lab's display: one pygame window kept open across runs, and the sink that draws the
 scene into it every tick (or every other tick if 100 Hz drawing does not fit).
 
-The display sink is also the one place that drains the pygame event queue, once per tick
-after drawing (``io_devices.sdl.PUMP``): Esc or closing the window stops the run
-("stopped by operator"); the joystick source hears its unplug event from the same pump, the
+The display sink drains the pygame event queue once per tick after drawing
+(``io_devices.sdl.PUMP``), and listens to the pump whoever drains it: Esc or closing the
+window stops the run ("stopped by operator") even when the joystick source's own pump, right
+before it reads the axis, is the one that took the key. The joystick source hears its unplug
+event from the same pump, the
 keyboard and mouse sources their key and pointer events. Those two therefore see the input
 as of the end of the previous tick, under 10 ms old (the joystick pumps again to read).
 """
@@ -182,6 +184,15 @@ class DisplaySink(SinkBase):
         self._pending_shots: list[tuple[float, object]] = []
         self._abort_reason: str | None = None
         self._pygame = self.window.pygame
+        self._stop_asked = False
+        self.pump.add(self._listen)
+
+    def _listen(self, events: list) -> None:
+        """Every pump's events, not only this sink's own: notes an operator's stop."""
+        pygame = self._pygame
+        for e in events:
+            if e.type == pygame.QUIT or (e.type == pygame.KEYDOWN and e.key == pygame.K_ESCAPE):
+                self._stop_asked = True
 
     def on_event(self, k: int, name: str, data: dict) -> None:
         if name == "abort":
@@ -208,10 +219,9 @@ class DisplaySink(SinkBase):
             ):
                 self.draw_every = 2
                 self.switched_at = k
-        pygame = self._pygame
-        for e in self.pump.pump():
-            if e.type == pygame.QUIT or (e.type == pygame.KEYDOWN and e.key == pygame.K_ESCAPE):
-                raise RunAborted("stopped by operator")
+        self.pump.pump()
+        if self._stop_asked:
+            raise RunAborted("stopped by operator")
 
     def render_times(self) -> np.ndarray:
         """Seconds per drawn frame (draw + flip), in order."""
@@ -231,6 +241,7 @@ class DisplaySink(SinkBase):
         }
 
     def close(self, outcome: Outcome) -> None:
+        self.pump.remove(self._listen)  # the score screen reads its own keys
         if self.screenshot_dir and self._pending_shots:
             os.makedirs(self.screenshot_dir, exist_ok=True)
             for t, surf in self._pending_shots:

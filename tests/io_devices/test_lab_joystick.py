@@ -188,3 +188,18 @@ def test_no_joystick_exits_2_with_message(tmp_path):
     assert p.returncode == 2
     assert "no joystick 3" in p.stderr and "Traceback" not in p.stderr
     assert len(p.stderr.strip().splitlines()) <= 2
+
+
+def test_escape_stops_a_joystick_run_whichever_pump_takes_it(lab_cfg, window, stick):
+    """The joystick source pumps SDL right before it reads the axis, so an Esc pressed
+    during a tick is usually taken by that pump, not by the display's: it must still stop
+    the run at once."""
+    import pygame
+
+    def press_escape():
+        pygame.event.post(pygame.event.Event(pygame.KEYDOWN, key=pygame.K_ESCAPE, mod=0))
+
+    src = JoystickSource(lab_cfg, index=stick.device_index, axis=0)
+    out, s = fly(lab_cfg, src, window, seconds=0.5, capture=Capture(at=10, action=press_escape))
+    assert not out.complete and out.reason == "stopped by operator"
+    assert out.ticks == 11  # posted after tick 10's frame; tick 11 is stopped as it draws
