@@ -124,6 +124,47 @@ def test_replay_at_speed_20_draws_the_time_bar_and_saves_screenshots(
         assert _pixel(img, left - 2, mid) == timebar.PANEL
         # above the panel the scene shows through (no panel colour)
         assert _pixel(img, W / 2, top - 0.1 * H) != timebar.PANEL
+    check_replay_shots(short_run, lab_yaml, scene, shots, files, (75, 250), speed=20.0)
+
+
+def check_replay_shots(run_file, lab_yaml, scene: str, shots, files, ticks, speed: float) -> None:
+    """Each screenshot is, pixel for pixel, what the replay draws at its tick: the scene and
+    the time bar of this recording (``Overlaid``, as ``display_sinks`` builds it) drawn from
+    the recorded frame with its countdown, on a 32-bit surface like the window. For the
+    outside view the circles are also where the projection puts them (red helicopter circle
+    at its centre, white target circle above its centre): a shot of the wrong tick, a stale
+    surface or a scene drawn from another state cannot pass."""
+    import pygame
+
+    from app.config import load_config
+    from app.timeline import Timeline
+    from io_devices.sdl import init_pygame
+    from plant import channels as ch
+    from scenes import make_scene, outside
+    from scenes.canvas import SurfaceCanvas
+    from scenes.timebar import Overlaid
+    from sessions.replay import replay_duration_s
+
+    init_pygame()
+    d = read_run(run_file)
+    wcfg = watch_config(d, load_config(lab_yaml).replace(**{"display.scene": scene}))
+    tl = Timeline.from_config(wcfg, replay_duration_s(d))
+    frames = d.frames()
+    base = make_scene(scene, wcfg, W, H)
+    drawn = Overlaid(base, time_bar(d, wcfg, speed))
+    for name, k in zip(files, ticks):
+        shot = pygame.image.load(str(shots / name))
+        state = SceneState.from_frame(frames[k], tl.countdown(frames[k][ch.T]))
+        assert state.t == pytest.approx(k / 100)
+        surf = pygame.Surface((W, H), depth=32)
+        drawn.draw(SurfaceCanvas(surf), state)
+        np.testing.assert_array_equal(pygame.surfarray.array3d(shot),
+                                      pygame.surfarray.array3d(surf), err_msg=name)
+        if scene == "outside":
+            (hx, hy), _ = base.circle_screen(state.y, state, base.course.heli_radius_m)
+            (tx, ty), rt = base.circle_screen(state.f_t, state, base.course.target_radius_m)
+            assert _pixel(shot, hx, hy) == outside.HELI
+            assert _pixel(shot, tx, ty - 0.8 * rt) == outside.TARGET
 
 
 class EscAt(SinkBase):
