@@ -86,15 +86,21 @@ def format_table(rows: list[Row]) -> str:
     return "\n".join(lines)
 
 
-def plot_learning_curve(rows: list[Row], out: str | Path, title: str = "") -> Path:
-    """Fig. 13: RMS(e_y) and max|e_y| per run; training open, measurement filled, runs that
-    did not complete (or were excluded) as crosses."""
+#: The learning curve's PNG: 7 x 5.5 in at 100 dpi, 700 x 550 pixels.
+CURVE_SIZE_IN = (7.0, 5.5)
+CURVE_DPI = 100
+
+
+def learning_curve_figure(rows: list[Row], title: str = ""):
+    """Fig. 13 as a matplotlib figure (Agg; close it with ``plt.close``): RMS(e_y) and
+    max|e_y| per run; training open, measurement filled, runs that did not complete (or
+    were excluded) as crosses. Apart from saving, so a test can read what is plotted."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(2, 1, sharex=True, figsize=(7, 5.5))
+    fig, axes = plt.subplots(2, 1, sharex=True, figsize=CURVE_SIZE_IN)
     for ax, key, label in ((axes[0], "rms_ey_m", "RMS(e_y) [m]"),
                            (axes[1], "max_ey_m", "max|e_y| [m]")):
         good = [r for r in rows if r.complete and not r.excluded]
@@ -125,7 +131,17 @@ def plot_learning_curve(rows: list[Row], out: str | Path, title: str = "") -> Pa
     axes[1].set_xlabel("run")
     axes[0].set_title(title or "learning curve")
     fig.tight_layout()
+    return fig
+
+
+def plot_learning_curve(rows: list[Row], out: str | Path, title: str = "") -> Path:
+    """Save ``learning_curve_figure(rows, title)`` as a PNG at ``out``."""
+    import matplotlib.pyplot as plt
+
+    fig = learning_curve_figure(rows, title)
     out = Path(out)
-    fig.savefig(out, dpi=100)
-    plt.close(fig)
+    try:
+        fig.savefig(out, dpi=CURVE_DPI)
+    finally:
+        plt.close(fig)
     return out
