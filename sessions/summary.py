@@ -127,7 +127,8 @@ def learning_curve_figure(rows: list[Row], title: str = ""):
     if meas:
         for ax in axes:
             ax.axvspan(min(meas) - 0.5, max(meas) + 0.5, color="C0", alpha=0.07, lw=0)
-    axes[0].legend(loc="upper right", fontsize=8)
+    # beside the plot, never over it: inside, it hid the newest runs' markers (top right)
+    axes[0].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
     axes[1].set_xlabel("run")
     axes[0].set_title(title or "learning curve")
     fig.tight_layout()
