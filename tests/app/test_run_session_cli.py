@@ -179,7 +179,19 @@ def session_dir(data: Path, subject: str, n: int = 1) -> Path:
     return data / f"sub-{subject}" / f"ses-{n:02d}"
 
 
-def test_session_with_operator_keys_plateau_and_motion(tmp_path, lab, capsys):
+def curve_points(runs: list[dict]) -> dict[str, list[tuple[int, float, float]]]:
+    """What the learning curve must show, from the sidecar's runs: (run, RMS, max) of the
+    counted runs by kind, and of the aborted or excluded ones (crosses)."""
+    out: dict[str, list[tuple[int, float, float]]] = {
+        "training": [], "measurement": [], "aborted / excluded": []}
+    for r in runs:
+        label = "aborted / excluded" if not r["complete"] or r.get("excluded") else r["kind"]
+        out[label].append((r["run"], r["rms_ey_m"], r["max_ey_m"]))
+    return out
+
+
+def test_session_with_operator_keys_plateau_and_motion(tmp_path, lab, capsys,
+                                                      check_learning_curve):
     """A whole session in one window: pause, Esc during a run, repeat, the plateau asked and
     first declined (N) then confirmed (Y), two measurement runs; the motion stream of every
     run reaches a real bridge process on one persistent stream."""
@@ -259,7 +271,11 @@ def test_session_with_operator_keys_plateau_and_motion(tmp_path, lab, capsys):
     assert "session finished: 7 runs" in out
     # the learning curve is rewritten after every run, before its score screen
     assert len(curve_at_score) == 7 and curve_at_score == sorted(set(curve_at_score))
-    assert curve.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # ... and shows the session: runs 1, 4, 5 as training, 6 and 7 as measurement, the
+    # aborted run 2 and the repeated run 3 as crosses, at the sidecar's RMS and max
+    pts = curve_points(runs)
+    assert [[p[0] for p in v] for v in pts.values()] == [[1, 4, 5], [6, 7], [2, 3]]
+    check_learning_curve(curve, ses, "sub-S07 ses-01", pts)
     assert not list(ses.glob(".*tmp*"))
 
     # the bridge heard every run of the session as it was flown: group the logged messages
@@ -298,7 +314,8 @@ sys.exit(main(sys.argv[1:]))
 """
 
 
-def test_kill9_mid_session_then_the_same_command_resumes_and_q_ends_it(tmp_path, lab, capsys):
+def test_kill9_mid_session_then_the_same_command_resumes_and_q_ends_it(tmp_path, lab, capsys,
+                                                                       check_learning_curve):
     proto = tmp_path / "protocol.yaml"
     proto.write_text(FIXED_PROTOCOL)
     data = tmp_path / "data"
@@ -359,7 +376,10 @@ def test_kill9_mid_session_then_the_same_command_resumes_and_q_ends_it(tmp_path,
     assert d3.footer["timing"]["scene"] == "schematic"
     assert read_run(torn).n_ticks == d2.n_ticks  # the torn file is kept as it was
     assert not (ses / "sub-P3_ses-01_run-004.lrrun").exists()
-    assert (ses / "learning_curve.png").exists()
+    # the curve of the resumed session: runs 1 and 3, the torn run 2 as a cross at the
+    # numbers of what reached the disk
+    assert runs[1]["rms_ey_m"] == pytest.approx(d2.metrics()["rms_ey_m"], rel=1e-12)
+    check_learning_curve(ses / "learning_curve.png", ses, "sub-P3 ses-01", curve_points(runs))
     # an aborted session is closed: the next command opens session 2
     with Operator([("trigger", "K_ESCAPE")]):
         assert main(args) == 0

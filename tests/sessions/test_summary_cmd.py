@@ -14,7 +14,7 @@ from sessions.runfile import read_run
 from sessions.session import Condition, Measurement, Protocol, SessionRunner, Training
 
 
-def test_summary_table_and_plot(tmp_path, capsys):
+def test_summary_table_and_plot(tmp_path, capsys, check_learning_curve):
     proto = Protocol(conditions=(Condition(name="m", input="model", pilot="LFF"),),
                      training=Training(rule="fixed", runs=2), measurement=Measurement(runs=2))
     r = SessionRunner(tmp_path, "S2", protocol=proto)
@@ -37,8 +37,16 @@ def test_summary_table_and_plot(tmp_path, capsys):
         m = read_run(r.dir / x["file"]).metrics()
         assert x["rms_ey_m"] == m["rms_ey_m"] and x["max_ey_m"] == m["max_ey_m"]
     assert any(line.startswith("   3  measurement") and " NO " in line for line in out)
-    data = png.read_bytes()
-    assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
+    # the plot shows the files: runs 1, 2 training and 4 measurement at their RMS and max,
+    # the torn run 3 as a cross at the numbers of what is left of it
+    pts: dict[str, list] = {"training": [], "measurement": [], "aborted / excluded": []}
+    for x in res["runs"]:
+        m = read_run(r.dir / x["file"]).metrics()
+        pts[x["kind"] if x["complete"] else "aborted / excluded"].append(
+            (x["run"], m["rms_ey_m"], m["max_ey_m"]))
+    assert [[p[0] for p in v] for v in pts.values()] == [[1, 2], [4], [3]]
+    assert out[0] == "subject S2, session 1, status finished"  # also the plot's title
+    check_learning_curve(png, r.dir, out[0], pts)
     assert cli(["summary", str(tmp_path / "nothing")]) == 2
 
 
