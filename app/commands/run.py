@@ -285,9 +285,10 @@ def run_single(args: argparse.Namespace, cfg) -> int:
         axis=args.axis,
         invert=args.invert,
     )
-    motion = open_motion(args, cfg)
-    window = None
+    window = motion = None
+    flown = False  # the loop closes the source of a run it flies; otherwise we do
     try:
+        motion = open_motion(args, cfg)
         window = open_window(cfg)
         if args.wait_start and not window.wait_start():
             print("lrsim run: stopped by operator before the start")
@@ -306,7 +307,10 @@ def run_single(args: argparse.Namespace, cfg) -> int:
             sinks=sinks,
             before_display=[motion] if motion is not None else [],
         )
+        flown = True
     finally:
+        if not flown:
+            source.close()  # it stops listening to the window's events
         if window is not None:
             window.close()
         if motion is not None:

@@ -183,3 +183,23 @@ def test_bench_render_measures_both_canvases_on_the_same_frames(capsys):
         out["median"]["pygame"]["p99_ms"] / out["median"]["compiled"]["p99_ms"]
     )
     assert main(["bench", "render", "--repeats", "0"]) == 2
+
+
+def test_a_run_refused_at_the_trigger_screen_leaves_no_source_listening(tmp_path, capsys):
+    """Esc at the "press the trigger" screen: nothing is flown, exit 1, and the keyboard
+    source made before the window stops listening to the event pump (an in-process caller
+    flying the next run must not have a stale source hearing its keys)."""
+    import pygame
+
+    from app.cli import main
+    from io_devices.sdl import PUMP, init_pygame
+
+    cfgfile = tmp_path / "lab.yaml"
+    cfgfile.write_text("display: {score_seconds: 0.0, width: 320, height: 180}\n")
+    init_pygame()
+    pygame.event.clear()
+    before = list(PUMP._listeners)
+    pygame.event.post(pygame.event.Event(pygame.KEYDOWN, key=pygame.K_ESCAPE, mod=0))
+    rc = main(["run", "--input", "keyboard", "--wait-start", "--config", str(cfgfile)])
+    assert rc == 1 and "stopped by operator before the start" in capsys.readouterr().out
+    assert PUMP._listeners == before
