@@ -418,6 +418,7 @@ def test_record_single_run_then_refuse_an_existing_file(tmp_path, lab, capsys):
     [
         (["--subject", "S1", "--record", "x.lrrun"], "--record: a session names its own"),
         (["--subject", "S1", "--input", "mouse"], "--input: not with --subject"),
+        (["--subject", "S1", "--screenshots", "shots"], "--screenshots: not with --subject"),
         (["--protocol", "p.yaml"], "--protocol: only with --subject"),
         (["--session", "2"], "--session: only with --subject"),
         (["--subject", "Jane Doe"], "never a name"),
