@@ -218,6 +218,7 @@ class Bridge:
     stale_ms: float = field(default=100.0, metadata=_rng(1.0, 10000.0))
     max_age_ms: float = field(default=50.0, metadata=_rng(0.0, 10000.0))  # 0: no age check
     max_message_bytes: int = field(default=512, metadata=_rng(64, 65536))
+    max_seq_gap: int = field(default=1000, metadata=_rng(1, 2**32))
     invalid_limit: int = field(default=10, metadata=_rng(1, 100000))
     invalid_window_s: float = field(default=1.0, metadata=_pos())
     max_messages_per_tick: int = field(default=200, metadata=_rng(1, 100000))

@@ -91,6 +91,8 @@ bridge:                   # lrsim bridge: stream -> limited platform commands (d
   max_age_ms: 50.0        # reject messages older than this (stamp_ns: simulator and bridge
                           # on ONE host; set 0 = off for a simulator on another machine)
   max_message_bytes: 512  # ZMQ_MAXMSGSIZE: a bigger message drops its connection
+  max_seq_gap: 1000       # in a live stream seq rises by at most this; more is refused as junk
+                          # (10 s at 100 Hz: a real-time stream that lost that many went stale)
   invalid_limit: 10       # this many rejected messages ...
   invalid_window_s: 1.0   # ... within this window -> FADING
   max_messages_per_tick: 200  # drain at most this many per tick (a flood cannot stall the loop)

@@ -129,6 +129,7 @@ class BridgeProcess:
             max_bytes=b.max_message_bytes,
             stale_ns=int(b.stale_ms * 1e6),
             max_age_ns=int(b.max_age_ms * 1e6),
+            seq_window=b.max_seq_gap,
         )
         self.ctx = zmq.Context()
         self.auth = None

@@ -143,10 +143,13 @@ def decode(data: bytes, envelope: Envelope, max_bytes: int = 512) -> Message | R
 class StreamValidator:
     """``decode`` plus the checks that need the stream's past and a clock.
 
-    Within a live stream ``seq`` must rise (gaps are fine: they are counted as lost). A stream
-    is live while a valid message arrived within ``stale_ns``; after that any ``seq`` starts a
-    new stream — a restarted simulator counts from 0 again and must not be locked out, while a
-    replayed old message inside a live stream is refused. ``max_age_ns`` (0: off) bounds
+    Within a live stream ``seq`` must rise, by at most ``seq_window`` (smaller gaps are counted
+    as lost). A stream is live while a valid message arrived within ``stale_ns``; after that any
+    ``seq`` starts a new stream — a restarted simulator counts from 0 again and must not be
+    locked out, while a replayed old message inside a live stream is refused. The window keeps
+    one absurd ``seq`` (2^64 - 1, from a bug or a forger) from becoming the stream's last: since
+    only accepted messages move the stored ``seq``, the live stream carries on as if it had never
+    come. ``max_age_ns`` (0: off) bounds
     now - stamp_ns, which needs the simulator on the same host (one monotonic clock); a stamp
     from the future beyond ``future_ns`` is refused too.
     """
@@ -159,8 +162,10 @@ class StreamValidator:
         stale_ns: int = 100_000_000,
         max_age_ns: int = 50_000_000,
         future_ns: int = 2_000_000,
+        seq_window: int = 1000,
     ) -> None:
         self.envelope = envelope
+        self.seq_window = seq_window
         self.max_bytes = max_bytes
         self.stale_ns = stale_ns
         self.max_age_ns = max_age_ns
@@ -196,9 +201,15 @@ class StreamValidator:
             if age < -self.future_ns:
                 return Rejected("future", f"stamp {-age / 1e6:.1f} ms ahead")
         if self.live(now_ns) and self.last_seq is not None:
-            if m.seq <= self.last_seq:
+            step = m.seq - self.last_seq
+            if step <= 0:
                 return Rejected("seq", f"seq {m.seq} after {self.last_seq}")
-            self.lost += m.seq - self.last_seq - 1
+            if step > self.seq_window:
+                return Rejected(
+                    "seq_jump", f"seq {m.seq} is {step} ahead of {self.last_seq} (window "
+                    f"{self.seq_window})"
+                )
+            self.lost += step - 1
         else:
             self.streams += 1
         self.last_seq = m.seq

@@ -10,6 +10,7 @@ import signal
 import socket
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -571,3 +572,71 @@ def test_sighup_fades_like_sigterm(tmp_path: Path) -> None:
     head, ticks, foot = b.read_log()
     assert foot is not None and foot["state"] == "PARKED"
     assert "stop requested" in b.stderr()
+
+
+def _in_process_cfg(**over):
+    """Defaults on free loopback ports; the stale gap and age limit as in BRIDGE_YAML."""
+    return load_config(None).replace(**{
+        "bridge.endpoint": f"tcp://127.0.0.1:{free_port()}",
+        "bridge.control": f"tcp://127.0.0.1:{free_port()}",
+        "bridge.platform": "sim",
+        "bridge.stale_ms": 300.0,
+        "bridge.max_age_ms": 250.0,
+        **over,
+    })
+
+
+def _publish_until(ctx, endpoint: str, stop, roll: float, lateral: float, forge_at: float = -1.0,
+                   ) -> threading.Thread:
+    """A thread sending a valid run stream at 100 Hz until ``stop``; at ``forge_at`` s one
+    message on the same socket with seq 2^64 - 1 (valid in every other respect)."""
+
+    def publish() -> None:
+        pub = ctx.socket(zmq.PUB)
+        pub.setsockopt(zmq.LINGER, 0)
+        pub.connect(endpoint)
+        seq = 0
+        t0 = time.monotonic()
+        forged = False
+        while not stop.is_set():
+            if not forged and forge_at >= 0 and time.monotonic() - t0 >= forge_at:
+                forged = True
+                pub.send(encode({**msgpack.unpackb(_valid(seq, roll, lateral)), "seq": 2**64 - 1}))
+            pub.send(_valid(seq, roll=roll, lateral=lateral))
+            seq += 1
+            time.sleep(0.01)
+        pub.close()
+
+    th = threading.Thread(target=publish, daemon=True)
+    th.start()
+    return th
+
+
+def test_one_forged_huge_seq_does_not_fade_a_tracked_stream(tmp_path: Path) -> None:
+    """Tracking a live stream, one message with seq 2^64 - 1 arrives: it is refused as a jump,
+    and every later message of the stream is accepted; the bridge keeps TRACKING until the stop
+    (before the window, the forged seq became the stream's last and the stream faded)."""
+    from io_devices.bridge import BridgeProcess
+
+    cfg = _in_process_cfg()
+    log = tmp_path / "b.jsonl"
+    bp = BridgeProcess(cfg.bridge, log_path=str(log), max_seconds=4.0, err=None)
+    ctx = zmq.Context()
+    stop = threading.Event()
+    th = _publish_until(ctx, cfg.bridge.endpoint, stop, 0.05, 0.1, forge_at=2.5)
+    try:
+        assert bp.run() == 0
+    finally:
+        stop.set()
+        th.join(5)
+        ctx.destroy(linger=0)
+    ticks = [json.loads(x) for x in log.read_text().splitlines()][1:-1]
+    k_forged = next(r["k"] for r in ticks if "rejects" in r)
+    assert ticks[k_forged]["rejects"] == {"seq_jump": 1}
+    assert ticks[k_forged]["state"] == "TRACKING"
+    k_stop = next(r["k"] for r in ticks if "stop requested" in r.get("event", ""))
+    assert k_stop * 0.005 >= 4.0 - 1e-9  # the first fade is the stop, not the forged seq
+    assert all(r["state"] == "TRACKING" for r in ticks[k_forged:k_stop])
+    assert all("rejects" not in r for r in ticks[k_forged + 1:])
+    # the stream's messages keep being accepted: about two valid ones every four ticks
+    assert ticks[k_stop]["valid"] - ticks[k_forged]["valid"] >= 0.35 * (k_stop - k_forged)

@@ -170,3 +170,72 @@ def test_age_limits_from_stamp_ns() -> None:
     assert isinstance(v.check(encode(valid(3, stamp=now - 40 * ms)), now), Message)
     off = StreamValidator(ENV, max_age_ns=0)  # a simulator on another host: no age check
     assert isinstance(off.check(encode(valid(1, stamp=0)), now), Message)
+
+
+def test_one_forged_huge_seq_does_not_lock_a_live_stream_out() -> None:
+    """A valid-looking seq of 2^64 - 1 inside a live stream is refused (an absurd jump), does
+    not move the stored seq, and the stream's next message is accepted as usual."""
+    ms = 1_000_000
+    v = StreamValidator(ENV, stale_ns=100 * ms, max_age_ns=50 * ms)
+    now = 10_000 * ms
+    for i in range(5):
+        assert isinstance(v.check(encode(valid(i, stamp=now + i * 10 * ms)), now + i * 10 * ms),
+                          Message)
+    at = now + 45 * ms
+    forged = v.check(encode(valid(2**64 - 1, stamp=at, t=0.5)), at)  # t in range
+    assert isinstance(forged, Rejected) and forged.reason == "seq_jump"
+    assert v.last_seq == 4
+    for i in range(5, 40):  # 350 ms more of the live stream: none refused, no stale gap
+        at = now + i * 10 * ms
+        assert isinstance(v.check(encode(valid(i, stamp=at)), at), Message), i
+    assert v.streams == 1 and v.lost == 0 and v.reasons == {"seq_jump": 1}
+
+
+def test_a_jump_within_the_window_is_a_gap_and_one_beyond_it_is_refused() -> None:
+    ms = 1_000_000
+    v = StreamValidator(ENV, stale_ns=100 * ms, max_age_ns=0, seq_window=100)
+    now = 10_000 * ms
+    assert isinstance(v.check(encode(valid(1000)), now), Message)
+    assert v.check(encode(valid(1101)), now + ms).reason == "seq_jump"  # 101 ahead
+    assert isinstance(v.check(encode(valid(1100)), now + 2 * ms), Message)  # 100 ahead: a gap
+    assert v.lost == 99
+    # after the stale gap any seq starts a new stream, however far from the old one
+    assert isinstance(v.check(encode(valid(2**64 - 1, t=0.5)), now + 103 * ms), Message)
+    assert isinstance(v.check(encode(valid(0)), now + 204 * ms), Message)  # a restart
+    assert v.streams == 3
+
+
+@settings(max_examples=300, deadline=None)
+@given(
+    st.lists(st.integers(1, 50), min_size=1, max_size=60),
+    st.lists(st.tuples(st.integers(0, 59), st.one_of(
+        st.integers(51, 2**64 - 1),  # ahead of the stream beyond the window
+        st.integers(-(2**20), 0),  # the stream's current seq or older
+    )), max_size=20),
+    st.integers(0, 2**40),
+)
+def test_forged_seqs_never_disturb_a_live_stream(gaps: list[int], forged: list, start: int) -> None:
+    """A live stream with gaps within the window, with forged messages (absurd jumps ahead,
+    replays of old seqs) interleaved anywhere: every stream message is accepted, every forged
+    one refused, and the lost count is the stream's own gaps."""
+    ms = 1_000_000
+    window = 50
+    v = StreamValidator(ENV, stale_ns=100 * ms, max_age_ns=0, seq_window=window)
+    at = 10_000 * ms
+    seq = start
+    assert isinstance(v.check(encode(valid(seq, t=0.5)), at), Message)
+    inject: dict[int, list[int]] = {}
+    for i, off in forged:
+        inject.setdefault(i, []).append(off)
+    for i, gap in enumerate(gaps):
+        for off in inject.get(i, []):
+            bad = seq + off if off <= 0 else seq + window + (off - 50)
+            if not 0 <= bad < 2**64:
+                continue
+            at += ms
+            assert isinstance(v.check(encode(valid(bad, t=0.5)), at), Rejected), (seq, bad)
+            assert v.last_seq == seq
+        seq += gap
+        at += 10 * ms
+        assert isinstance(v.check(encode(valid(seq, t=0.5)), at), Message), (seq, gap)
+    assert v.streams == 1 and v.lost == sum(gaps) - len(gaps)
