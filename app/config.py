@@ -169,11 +169,13 @@ class Motion:
 
 @dataclass(frozen=True)
 class AxisLimits:
-    """One platform axis: |position| (rad or m), |velocity| (/s), |acceleration| (/s^2)."""
+    """One platform axis: |position| (rad or m), |velocity| (/s), |acceleration| (/s^2),
+    |jerk| (/s^3: how fast the acceleration, the force the person feels, may change)."""
 
     position: float = field(default=1.0, metadata=_pos())
     velocity: float = field(default=1.0, metadata=_pos())
     acceleration: float = field(default=1.0, metadata=_pos())
+    jerk: float = field(default=1.0, metadata=_pos())
 
 
 @dataclass(frozen=True)
@@ -184,15 +186,16 @@ class MonitorLimits:
     velocity: float = field(default=1.0, metadata=_pos())
     acceleration: float = field(default=1.0, metadata=_pos())
     following_error: float = field(default=1.0, metadata=_pos())
+    jerk: float = field(default=1.0, metadata=_pos())
 
 
 @dataclass(frozen=True)
 class BridgeMonitor:
     roll: MonitorLimits = field(
-        default_factory=lambda: MonitorLimits(0.7, 1.3, 6.0, 0.15)
+        default_factory=lambda: MonitorLimits(0.7, 1.3, 6.0, 0.15, 60.0)
     )
     lateral: MonitorLimits = field(
-        default_factory=lambda: MonitorLimits(4.65, 1.8, 2.5, 0.3)
+        default_factory=lambda: MonitorLimits(4.65, 1.8, 2.5, 0.3, 15.0)
     )
 
 
@@ -233,8 +236,8 @@ class Bridge:
     udp_port: int = field(default=5560, metadata=_rng(1, 65535))
     sim_omega: float = field(default=40.0, metadata=_pos())  # servo natural frequency, rad/s
     sim_zeta: float = field(default=0.9, metadata=_pos())
-    roll: AxisLimits = field(default_factory=lambda: AxisLimits(0.6, 1.0, 4.0))
-    lateral: AxisLimits = field(default_factory=lambda: AxisLimits(4.5, 1.5, 2.0))
+    roll: AxisLimits = field(default_factory=lambda: AxisLimits(0.6, 1.0, 4.0, 40.0))
+    lateral: AxisLimits = field(default_factory=lambda: AxisLimits(4.5, 1.5, 2.0, 10.0))
     monitor: BridgeMonitor = field(default_factory=BridgeMonitor)
     envelope: Envelope = field(default_factory=Envelope)
 
@@ -425,12 +428,21 @@ def _check_consistency(obj: Any, loc: _Loc, prefix: str) -> None:
     if isinstance(obj, Bridge):
         for axis in ("roll", "lateral"):
             lim, mon = getattr(obj, axis), getattr(obj.monitor, axis)
-            for q in ("position", "velocity", "acceleration"):
+            for q in ("position", "velocity", "acceleration", "jerk"):
                 if getattr(mon, q) <= getattr(lim, q):
                     raise ConfigError(
                         f"{where}: {prefix}.monitor.{axis}.{q}: {getattr(mon, q)!r} must be "
                         f"wider than the limit {prefix}.{axis}.{q} = {getattr(lim, q)!r}"
                     )
+            # the limiter's braking argument needs full acceleration reachable (a / j s) before
+            # the slowest speed cap, the engage speed (docs/MOTION.md, Limits)
+            need = lim.acceleration**2 / (obj.engage_velocity_fraction * lim.velocity)
+            if lim.jerk < need:
+                raise ConfigError(
+                    f"{where}: {prefix}.{axis}.jerk: {lim.jerk!r} is too small for the "
+                    f"acceleration: needs >= acceleration^2 / (engage_velocity_fraction * "
+                    f"velocity) = {need:.4g}"
+                )
     if isinstance(obj, Pilot) and obj.model not in obj.sets:
         raise ConfigError(
             f"{where}: {prefix}.model: {obj.model!r} is not one of {', '.join(obj.sets)}"

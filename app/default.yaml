@@ -111,13 +111,17 @@ bridge:                   # lrsim bridge: stream -> limited platform commands (d
     position: 0.6         # rad (34 deg): twice the cue's peak, far inside the joint's travel
     velocity: 1.0         # rad/s: the cue's peak rate is ~0.7 rad/s (stick at its stop)
     acceleration: 4.0     # rad/s^2
+    jerk: 40.0            # rad/s^3: the cue's peaks near 21 (u held over each 10 ms tick)
   lateral:                # 9.6 m linear axis: +-4.8 m of travel; the course spans +-3.66 m
     position: 4.5         # m: leaves 0.3 m of each end for the monitor and overtravel
     velocity: 1.5         # m/s: the cue's peak is 0.06 * 17.8 = 1.07 m/s
     acceleration: 2.0     # m/s^2: the cue's peak is ~0.06 * 9.81 * 0.6 = 0.35 m/s^2
+    jerk: 10.0            # m/s^3: the cue's peak is ~0.4; full acceleration in 0.2 s
+  # each jerk must be >= acceleration^2 / (engage_velocity_fraction * velocity)
   monitor:                # outer limits (wider): any excess latches FAULT until reset
-    roll: {position: 0.7, velocity: 1.3, acceleration: 6.0, following_error: 0.15}
-    lateral: {position: 4.65, velocity: 1.8, acceleration: 2.5, following_error: 0.3}
+    roll: {position: 0.7, velocity: 1.3, acceleration: 6.0, following_error: 0.15, jerk: 60.0}
+    lateral: {position: 4.65, velocity: 1.8, acceleration: 2.5, following_error: 0.3,
+              jerk: 15.0}
   envelope:               # plausible message values; outside them a message is junk (rejected)
     roll: 1.0             # rad
     lateral: 10.0         # m

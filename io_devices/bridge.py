@@ -92,6 +92,7 @@ def limits_dict(b) -> dict[str, Any]:
             "position": lim.position,
             "velocity": lim.velocity,
             "acceleration": lim.acceleration,
+            "jerk": lim.jerk,
         }
     return out
 

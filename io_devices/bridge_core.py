@@ -9,8 +9,9 @@ States (docs/MOTION.md)::
     any --outer monitor trips--> FAULT (latched; driven to neutral; reset at neutral -> PARKED)
 
 The limiter always runs, in every state: the pose sent to the platform is integrated from an
-acceleration bounded by the limits, so it is continuous in position and velocity through every
-transition, and every transition only changes the limiter's target.
+acceleration bounded by the limits whose change per tick is bounded by the jerk limit, so it is
+continuous in position and velocity (and its acceleration changes only within the jerk limit)
+through every transition, and every transition only changes the limiter's target.
 """
 
 from __future__ import annotations
@@ -29,11 +30,13 @@ AXES = ("roll", "lateral")
 
 @dataclass(frozen=True)
 class Limits:
-    """Per-axis position, velocity and acceleration bounds (rad or m based)."""
+    """Per-axis position, velocity, acceleration and jerk bounds (rad or m based); without a
+    jerk bound (inf) the limiter is second order (acceleration steps are allowed)."""
 
     position: float
     velocity: float
     acceleration: float
+    jerk: float = math.inf
 
 
 @dataclass(frozen=True)
@@ -42,6 +45,7 @@ class Monitor:
     velocity: float
     acceleration: float
     following_error: float
+    jerk: float = math.inf
 
 
 def _clamp(x: float, lo: float, hi: float) -> float:
@@ -61,15 +65,21 @@ def limit_step(
     lim: Limits,
     vel_cap: float,
     dt: float,
+    a_prev: float = 0.0,
+    target_acc: float = 0.0,
 ) -> tuple[float, float, float]:
-    """One step of the second-order limiter: (p, v) -> (p', v', a) towards ``target``.
+    """One step of the limiter: (p, v) -> (p', v', a) towards ``target``; ``a_prev`` is the
+    acceleration of the step before (it matters only with a jerk limit).
 
-    The wanted velocity is the target's plus a braking-curve term, sign(e) min(sqrt(2 a_b |e|),
-    K |e|) with a_b = a_max / 2, so the axis can always stop at the target; it is bounded by
-    ``vel_cap`` (<= the velocity limit) and by the braking distance to either position limit.
-    The acceleration that reaches it within one step is clamped to +-a_max, and the step
-    integrates it exactly (p' = p + (v + v') dt / 2), so |v' - v| <= a_max dt always.
+    Without a jerk limit (second order): the wanted velocity is the target's plus a
+    braking-curve term, sign(e) min(sqrt(2 a_b |e|), K |e|) with a_b = a_max / 2, so the axis
+    can always stop at the target; it is bounded by ``vel_cap`` (<= the velocity limit) and by
+    the braking distance to either position limit. The acceleration that reaches it within one
+    step is clamped to +-a_max, and the step integrates it exactly (p' = p + (v + v') dt / 2),
+    so |v' - v| <= a_max dt always. With a jerk limit see ``_limit_step_jerk``.
     """
+    if lim.jerk < math.inf:
+        return _limit_step_jerk(p, v, a_prev, target, target_vel, target_acc, lim, vel_cap, dt)
     a_max = lim.acceleration
     a_b = 0.5 * a_max
     k_lin = min(LINEAR_GAIN, 0.2 / dt)  # K dt <= 0.2: the linear zone never overshoots
@@ -92,13 +102,161 @@ def limit_step(
     return p1, v1, a
 
 
+def _wanted_speed(e: float, a_b: float, j_b: float, k_lin: float) -> tuple[float, float]:
+    """The speed from which a stop with acceleration a_b and jerk j_b (acceleration ramped up
+    and back to 0) covers the distance ``e`` >= 0, capped by the linear zone K e near the end;
+    and its slope d/de (the feedforward that lets the velocity loop follow the curve)."""
+    if e <= 0.0:
+        return 0.0, k_lin
+    h = a_b * a_b / (2.0 * j_b)
+    if e >= a_b * a_b * a_b / (j_b * j_b):  # reaches a_b: e = w^2 / (2 a_b) + w a_b / (2 j_b)
+        w = math.sqrt(h * h + 2.0 * a_b * e) - h
+        dw = a_b / (w + h)
+    else:  # a triangle of acceleration: e = w sqrt(w / j_b)
+        w = (j_b * e * e) ** (1.0 / 3.0)
+        dw = 2.0 * w / (3.0 * e)
+    if k_lin * e < w:
+        return k_lin * e, k_lin
+    return w, dw
+
+
+def stop_ahead(v: float, a: float, a_max: float, jerk: float) -> float:
+    """How far ahead (>= 0) the axis still goes under the hardest brake, a(t) = max(a - J t,
+    -a_max), from velocity ``v`` and acceleration ``a``: the largest displacement before the
+    velocity turns negative. The limiter's stepped brake (a falls by J dt per tick) never goes
+    further: its acceleration is below this ramp at every instant."""
+    disc = a * a + 2.0 * jerk * v
+    if disc < 0.0:  # the velocity never becomes positive
+        return 0.0
+    t = (a + math.sqrt(disc)) / jerk  # v(t) = 0 on the ramp
+    t1 = (a + a_max) / jerk  # the ramp reaches -a_max
+    if t <= t1:
+        x = v * t + 0.5 * a * t * t - jerk * t * t * t / 6.0
+    else:
+        v1 = v + a * t1 - 0.5 * jerk * t1 * t1
+        x = v * t1 + 0.5 * a * t1 * t1 - jerk * t1 * t1 * t1 / 6.0 + v1 * v1 / (2.0 * a_max)
+    return max(x, 0.0)
+
+
+#: Steps of the discrete brake simulated at most (a stop from any speed within the limits
+#: takes far fewer at 2 kHz); beyond it the state counts as unsafe.
+_MAX_BRAKE_STEPS = 100_000
+
+
+def _safe_ahead(p: float, v: float, a: float, pos: float, vel: float, a_max: float,
+                jerk: float, dt: float) -> bool:
+    """The limiter's own brake from (p, v, a) — the acceleration falling by J dt a tick to
+    -a_max — stays below +pos, and its velocity below +vel, at every step.
+
+    The continuous ramp (``stop_ahead``, velocity peak v + a^2 / 2J) bounds it from above and
+    answers almost every tick; only when that bound fails is the brake stepped exactly, with
+    the same arithmetic as the limiter's step. The brake from the next state is then exactly
+    the rest of this one, which is what makes braking keep the state safe tick after tick."""
+    if p + stop_ahead(v, a, a_max, jerk) <= pos and v + max(a, 0.0) ** 2 / (2 * jerk) <= vel:
+        return True
+    if not (p <= pos and v <= vel):
+        return False
+    c = jerk * dt
+    for _ in range(_MAX_BRAKE_STEPS):
+        if v <= 0.0 and a <= 0.0:  # from here on the axis only moves back
+            return True
+        a = max(a - c, -a_max)
+        v1 = v + a * dt
+        p = p + 0.5 * (v + v1) * dt
+        v = v1
+        if not (p <= pos and v <= vel):
+            return False
+    return False
+
+
+def _limit_step_jerk(
+    p: float,
+    v: float,
+    a0: float,
+    target: float,
+    target_vel: float,
+    target_acc: float,
+    lim: Limits,
+    vel_cap: float,
+    dt: float,
+) -> tuple[float, float, float]:
+    """One step of the third-order limiter: the acceleration changes by at most J dt a tick.
+
+    Nominal: a wanted velocity from the braking curve of a jerk-limited stop (a_b = a_max/2,
+    j_b = J/2) towards the target and away from both position limits, capped by ``vel_cap``;
+    an acceleration that lands on it without overshoot (a^2 / (2 j_v) + a dt = |dv|, j_v = J/2)
+    plus the curve's and the target's acceleration as feedforward; clamped to a0 +- J dt, then
+    to +-a_max. Safety filter: the step is taken only if the limiter's own brake from the state
+    it leads to (``_safe_ahead``) stays within +-position and +-vel_cap; otherwise the nearest
+    acceleration that passes is taken — at worst that brake (a0 -+ J dt), whose continuation
+    is the brake checked a tick earlier. So by induction |p| <= position and |v| <= vel_cap at
+    every tick (the config rule J >= a_max^2 / vel_cap keeps one side's brake from breaking
+    the other's limits).
+    """
+    a_max, jerk, pos = lim.acceleration, lim.jerk, lim.position
+    a_b, j_b, j_v = 0.5 * a_max, 0.5 * jerk, 0.5 * jerk
+    k_lin = min(LINEAR_GAIN, 0.2 / dt)
+    cap = min(vel_cap, lim.velocity)
+    e = target - p
+    w, dw = _wanted_speed(abs(e), a_b, j_b, k_lin)
+    v_des = target_vel + (w if e >= 0.0 else -w)
+    ff = dw * (target_vel - v) + target_acc  # d v_des / dt along the curve
+    hi, dhi = _wanted_speed(max(pos - p, 0.0), a_b, j_b, k_lin)
+    lo, dlo = _wanted_speed(max(pos + p, 0.0), a_b, j_b, k_lin)
+    if v_des > hi:
+        v_des, ff = hi, -dhi * v
+    elif v_des < -lo:
+        v_des, ff = -lo, -dlo * v
+    if v_des > cap:
+        v_des, ff = cap, 0.0
+    elif v_des < -cap:
+        v_des, ff = -cap, 0.0
+    ev = v_des - v
+    m = j_v * (math.sqrt(dt * dt + 2.0 * abs(ev) / j_v) - dt)
+    c = jerk * dt
+    lo_a, hi_a = max(a0 - c, -a_max), min(a0 + c, a_max)
+    if lo_a > hi_a:  # a0 beyond +-a_max (a corrupted state): the acceleration limit wins
+        lo_a = hi_a = _clamp(a0, -a_max, a_max)
+    a1 = _clamp(ff + (m if ev >= 0.0 else -m), lo_a, hi_a)
+
+    def up_ok(x: float) -> bool:
+        v1 = v + x * dt
+        return _safe_ahead(p + 0.5 * (v + v1) * dt, v1, x, pos, cap, a_max, jerk, dt)
+
+    def lo_ok(x: float) -> bool:
+        v1 = v + x * dt
+        return _safe_ahead(-(p + 0.5 * (v + v1) * dt), -v1, -x, pos, cap, a_max, jerk, dt)
+
+    # each side's safety is monotone in the acceleration (more of it: a higher state and a
+    # higher brake from it), so the safe ones form an interval; take the one nearest the
+    # nominal. The brakes (lo_a, hi_a) are safe for their own side by induction.
+    if not up_ok(a1):
+        a1 = _edge(up_ok, lo_a, a1) if up_ok(lo_a) else lo_a
+    elif not lo_ok(a1):
+        a1 = _edge(lo_ok, hi_a, a1) if lo_ok(hi_a) else hi_a
+    v1 = v + a1 * dt
+    return p + 0.5 * (v + v1) * dt, v1, a1
+
+
+def _edge(ok, good: float, bad: float, steps: int = 30) -> float:
+    """The value nearest ``bad`` on the ``good`` side of where the monotone ``ok`` flips."""
+    for _ in range(steps):
+        mid = 0.5 * (good + bad)
+        if ok(mid):
+            good = mid
+        else:
+            bad = mid
+    return good
+
+
 @dataclass
 class Axis:
-    """The limited pose of one axis as sent to the platform."""
+    """The limited pose of one axis as sent to the platform (``j``: the last step's jerk)."""
 
     p: float = 0.0
     v: float = 0.0
     a: float = 0.0
+    j: float = 0.0
 
 
 @dataclass
@@ -147,10 +305,10 @@ class CoreSettings:
         """From ``cfg.bridge`` (app.config.Bridge)."""
 
         def lim(x) -> Limits:
-            return Limits(x.position, x.velocity, x.acceleration)
+            return Limits(x.position, x.velocity, x.acceleration, x.jerk)
 
         def mon(x) -> Monitor:
-            return Monitor(x.position, x.velocity, x.acceleration, x.following_error)
+            return Monitor(x.position, x.velocity, x.acceleration, x.following_error, x.jerk)
 
         return cls(
             dt=1.0 / b.rate_hz,
@@ -182,6 +340,8 @@ class BridgeCore:
     last_valid_t: float = -math.inf
     last_run: Message | None = None
     last_run_t: float = -math.inf
+    #: the roll acceleration between the last two run messages (the message has none)
+    last_run_roll_acc: float = 0.0
     stop_requested: bool = False
     fault_reason: str = ""
     reason: str = "start"
@@ -249,6 +409,12 @@ class BridgeCore:
             self.last_valid_t = t
             if r.mode == "run":
                 self.consecutive_run += 1
+                prev = self.last_run
+                gap = r.t - prev.t if prev is not None else 0.0
+                self.last_run_roll_acc = (
+                    (r.roll_rate - prev.roll_rate) / gap
+                    if prev is not None and 0.0 < gap <= s.stale_s else 0.0
+                )
                 self.last_run = r
                 self.last_run_t = t
             else:
@@ -288,24 +454,34 @@ class BridgeCore:
         m = self.last_run
         if engaged and m is not None:
             ahead = min(max(t - self.last_run_t, 0.0), s.extrapolate_s)
-            goal = {"roll": (m.roll, m.roll_rate), "lateral": (m.lateral, m.lateral_vel)}
+            goal = {
+                "roll": (m.roll, m.roll_rate, self.last_run_roll_acc),
+                "lateral": (m.lateral, m.lateral_vel, m.lateral_acc),
+            }
         else:
             ahead = 0.0
-            goal = {"roll": (0.0, 0.0), "lateral": (0.0, 0.0)}
+            goal = {"roll": (0.0, 0.0, 0.0), "lateral": (0.0, 0.0, 0.0)}
         frac = s.engage_velocity_fraction if self.state == ENGAGING else 1.0
         cmd = {}
         cmd_v = {}
         for name in AXES:
             lim: Limits = getattr(s, name)
-            g, gv = goal[name]
-            # the command's rate is clamped first, then extrapolated over the message gap,
-            # then the pose clamped: a wild (but plausible) rate cannot push the target
+            g, gv, ga = goal[name]
+            # the command's acceleration and rate are clamped first, then extrapolated over
+            # the message gap, then clamped again with the pose: a wild (but plausible) rate
+            # cannot push the target
+            ga = _clamp(ga, -lim.acceleration, lim.acceleration)
             gv = _clamp(gv, -lim.velocity, lim.velocity)
-            g = _clamp(g + gv * ahead, -lim.position, lim.position)
+            g = _clamp(g + (gv + 0.5 * ga * ahead) * ahead, -lim.position, lim.position)
+            gv = _clamp(gv + ga * ahead, -lim.velocity, lim.velocity)
             cmd[name] = g
             cmd_v[name] = gv
             ax = self.axes[name]
-            ax.p, ax.v, ax.a = limit_step(ax.p, ax.v, g, gv, lim, frac * lim.velocity, s.dt)
+            a0 = ax.a
+            ax.p, ax.v, ax.a = limit_step(
+                ax.p, ax.v, g, gv, lim, frac * lim.velocity, s.dt, a0, ga
+            )
+            ax.j = (ax.a - a0) / s.dt
 
         if self.state == ENGAGING and all(
             abs(self.axes[n].p - cmd[n]) <= s.engaged_position_tol
@@ -348,6 +524,7 @@ class BridgeCore:
                 ("position", ax.p, mon.position),
                 ("velocity", ax.v, mon.velocity),
                 ("acceleration", ax.a, mon.acceleration),
+                ("jerk", ax.j, mon.jerk),
             ):
                 if not abs(val) <= bound:  # NaN trips too
                     return f"monitor: {name} {what} {val:.4g} beyond {bound:g}"

@@ -6,6 +6,9 @@ from __future__ import annotations
 import math
 
 import pytest
+from hypothesis import given
+from hypothesis import settings as hsettings
+from hypothesis import strategies as st
 
 from app.config import load_config
 from io_devices.bridge_core import (
@@ -51,15 +54,19 @@ def drive(core: BridgeCore, t_end: float, msgs_until: float | None, start_seq: i
 
 
 def check_limits(outs, s: CoreSettings, scale: float = 1.0) -> None:
-    """Every step within position, velocity and acceleration limits; |dv| <= a dt."""
+    """Every step within position, velocity, acceleration and jerk limits; |dv| <= a dt and
+    |da| <= j dt."""
     for name in ("roll", "lateral"):
         lim: Limits = getattr(s, name)
         p = [getattr(o, name) for o in outs]
         v = [getattr(o, "roll_rate" if name == "roll" else "lateral_vel") for o in outs]
+        a = [getattr(o, "roll_acc" if name == "roll" else "lateral_acc") for o in outs]
         for i in range(1, len(p)):
             assert abs(p[i]) <= lim.position + 1e-12
             assert abs(v[i]) <= lim.velocity * scale + 1e-12
             assert abs(v[i] - v[i - 1]) <= lim.acceleration * s.dt + 1e-12
+            assert abs(a[i]) <= lim.acceleration
+            assert abs(a[i] - a[i - 1]) <= lim.jerk * s.dt * (1 + 1e-9) + 1e-12
             # position is the exact integral of the velocity: continuous in both
             assert p[i] - p[i - 1] == pytest.approx(0.5 * (v[i] + v[i - 1]) * s.dt, abs=1e-12)
 
@@ -275,3 +282,153 @@ def test_engage_needs_n_run_messages_from_one_live_stream(settings: CoreSettings
     for i in range(1, n - 1):
         assert core.step(t + 2 * i * dt, [run_msg(100 + i)], None).state == PARKED
     assert core.step(t + 2 * (n - 1) * dt, [run_msg(100 + n - 1)], None).state == ENGAGING
+
+
+# --- the jerk limit (third-order limiter)
+
+LAT_J = Limits(4.5, 1.5, 2.0, 10.0)
+ROLL_J = Limits(0.6, 1.0, 4.0, 40.0)
+
+
+def run_limiter(lim: Limits, dt: float, n: int, target, p: float = 0.0, v: float = 0.0,
+                a: float = 0.0, cap: float | None = None):
+    """``n`` steps towards ``target(k) -> (g, gv, ga)``; (p, v, a) after every step."""
+    out = []
+    for k in range(n):
+        g, gv, ga = target(k)
+        p, v, a = limit_step(p, v, g, gv, lim, lim.velocity if cap is None else cap, dt, a, ga)
+        out.append((p, v, a))
+    return out
+
+
+def check_steps(lim: Limits, dt: float, steps, a0: float = 0.0, cap: float | None = None) -> None:
+    """Each step: |p| <= P, |v| <= cap, |a| <= A, |da| <= J dt, p the exact integral of v."""
+    cap = lim.velocity if cap is None else cap
+    prev_v, prev_a = None, a0
+    prev_p = None
+    for p, v, a in steps:
+        assert abs(p) <= lim.position + 1e-12
+        assert abs(v) <= cap + 1e-12
+        assert abs(a) <= lim.acceleration
+        assert abs(a - prev_a) <= lim.jerk * dt * (1 + 1e-9) + 1e-12
+        if prev_v is not None:
+            assert v - prev_v == pytest.approx(a * dt, abs=1e-12)
+            assert p - prev_p == pytest.approx(0.5 * (v + prev_v) * dt, abs=1e-12)
+        prev_p, prev_v, prev_a = p, v, a
+
+
+@pytest.mark.parametrize("rate_hz", [10.0, 100.0, 200.0, 1000.0])
+@pytest.mark.parametrize("lim,goal", [(LAT_J, -3.66), (ROLL_J, 0.5), (ROLL_J, 0.01),
+                                      (LAT_J, 0.001)])
+def test_jerk_limiter_moves_rest_to_rest_within_every_limit(rate_hz, lim, goal) -> None:
+    """From rest to rest: within position, velocity, acceleration and jerk at every step, no
+    overshoot, on the target at rest, and in no more time than accelerating (a_max, J),
+    cruising at v_max and braking along the curve (a_max/2, J/2) take."""
+    dt = 1.0 / rate_hz
+    steps = run_limiter(lim, dt, int(12.0 / dt), lambda k: (goal, 0.0, 0.0))
+    check_steps(lim, dt, steps)
+    ps = [x[0] for x in steps]
+    assert max(ps) <= goal + 1e-12 if goal > 0 else min(ps) >= goal - 1e-12
+    p, v, a = steps[-1]
+    assert p == pytest.approx(goal, abs=1e-6) and abs(v) < 1e-6 and abs(a) < 1e-6
+    # reach time: accelerate (a_max, J), cruise, brake along the curve (a_max/2, J/2), then the
+    # linear zone's exponential (gain K = min(20, 0.2/dt) per s) from wherever it starts to 1 mm
+    d, vm, am, jm = abs(goal), lim.velocity, lim.acceleration, lim.jerk
+    k_lin = min(20.0, 0.2 / dt)
+    bound = (vm / am + am / jm + d / vm + vm / (am / 2) + (am / 2) / (jm / 2)
+             + math.log(1.0 + d / 1e-3) / k_lin + 2 * dt)
+    k_reach = next(i for i in range(len(ps)) if all(abs(x - goal) < 1e-3 for x in ps[i:]))
+    assert k_reach * dt <= bound
+
+
+def test_jerk_limiter_brakes_for_the_position_limit_and_the_engage_cap() -> None:
+    """A target at the limit pulling outward at full speed, and an engage at half speed: the
+    limits hold at every step (the safety filter), the pose ends on the limit at rest."""
+    dt = 0.005
+    # at 0.7 rad/s and 3 rad/s^2: a brake from here stays within 1 rad/s (0.7 + 9/80)
+    steps = run_limiter(ROLL_J, dt, 1000, lambda k: (0.6, 1.0, 4.0), v=0.7, a=3.0)
+    check_steps(ROLL_J, dt, steps, a0=3.0)
+    assert steps[-1][0] == pytest.approx(0.6, abs=1e-6) and abs(steps[-1][1]) < 1e-3
+    steps = run_limiter(LAT_J, dt, 2000, lambda k: (-3.66, 0.0, 0.0), cap=0.75)
+    check_steps(LAT_J, dt, steps, cap=0.75)
+    assert max(abs(x[1]) for x in steps) == pytest.approx(0.75, abs=1e-9)  # cruises at the cap
+
+
+@hsettings(max_examples=200, deadline=None)
+@given(
+    st.sampled_from([(LAT_J, 1.0), (ROLL_J, 1.0), (LAT_J, 0.5), (ROLL_J, 0.5)]),
+    st.sampled_from([0.001, 0.005, 0.01, 0.1]),
+    st.lists(st.tuples(st.integers(1, 400), st.floats(-1.2, 1.2), st.floats(-1.5, 1.5),
+                       st.floats(-1.5, 1.5)), min_size=1, max_size=12),
+)
+def test_jerk_limiter_keeps_every_limit_whatever_the_target_does(case, dt, pieces) -> None:
+    """Targets that jump anywhere (beyond the limits too, with any rate and acceleration, as
+    the core clamps them): no step ever leaves the limits or the velocity cap."""
+    lim, frac = case
+    cap = frac * lim.velocity
+    ks = []
+    for n, g, gv, ga in pieces:
+        ks += [(g * lim.position, gv * lim.velocity, ga * lim.acceleration)] * n
+
+    def target(k):
+        g, gv, ga = ks[k]
+        return (max(-lim.position, min(lim.position, g)),
+                max(-lim.velocity, min(lim.velocity, gv)),
+                max(-lim.acceleration, min(lim.acceleration, ga)))
+
+    check_steps(lim, dt, run_limiter(lim, dt, len(ks), target, cap=cap), cap=cap)
+
+
+def test_jerk_limited_in_every_state_and_tracking_is_the_cue(settings: CoreSettings) -> None:
+    """The real cue (SPEC §10, from the batch kernel) at 100 Hz into the 200 Hz core: every
+    step's |da|/dt within the jerk limit while PARKED, ENGAGING, TRACKING and FADING; once
+    settled the pose is 0.5 phi and 0.06 (y - D/2) of the simulator's next frame; the fade
+    after the stream stops ends at neutral."""
+    from io_devices.motion import cue, disturbance_rate_terms
+    from pilot_models.batch import simulate
+    from plant import channels as ch
+
+    cfg = load_config()
+    terms = disturbance_rate_terms(cfg)
+    frames = simulate(cfg, seed=0, duration_s=30.0)
+    cues = [cue(f, cfg, terms) for f in frames]
+    core = BridgeCore(settings)
+    dt = settings.dt
+    n_msgs = len(cues) - 1
+    outs = []
+    for k in range(2 * n_msgs + 2000):
+        res = []
+        if k % 2 == 0 and k // 2 < n_msgs:
+            i = k // 2
+            c = cues[i]
+            res = [Message(i, i * 0.01, 0, c["roll"], c["lateral"], c["roll_rate"],
+                           c["lateral_vel"], c["lateral_acc"], "run")]
+        outs.append(core.step(k * dt, res, None))
+    check_limits(outs, settings)
+    states = [o.state for o in outs]
+    for name, acc in (("roll", "roll_acc"), ("lateral", "lateral_acc")):
+        jerk = getattr(settings, name).jerk
+        seen = set()
+        for i in range(1, len(outs)):
+            d = abs(getattr(outs[i], acc) - getattr(outs[i - 1], acc)) / dt
+            assert d <= jerk * (1 + 1e-9), (name, states[i], i, d)
+            seen.add(states[i])
+        assert seen == {PARKED, ENGAGING, TRACKING, FADING}
+    k_trk = states.index(TRACKING)
+    settled = [k for k in range(k_trk + 200, 2 * n_msgs - 1) if k % 2 == 1]
+    assert len(settled) > 1000 and all(states[k] == TRACKING for k in settled)
+    for k in settled:  # the pose after the step at t is the pose at t + dt (a frame time)
+        f = frames[(k + 1) // 2]
+        assert outs[k].roll == pytest.approx(0.5 * f[ch.PHI], abs=1e-3)
+        assert outs[k].lateral == pytest.approx(0.06 * (f[ch.Y] - 60.96), abs=1e-5)
+    assert states[-1] == PARKED
+    assert abs(outs[-1].roll) < 1e-9 and abs(outs[-1].lateral) < 1e-9
+
+
+def test_monitor_trips_on_a_jerk_beyond_its_bound(settings: CoreSettings) -> None:
+    """A corrupted acceleration (beyond the limit) is pulled back at once; that step's jerk
+    is beyond the monitor's bound: FAULT."""
+    core = BridgeCore(settings)
+    core.axes["roll"].a = 5.0
+    out = core.step(0.0, [], None)
+    assert out.state == FAULT and "roll jerk" in core.fault_reason

@@ -156,18 +156,24 @@ def runs_of(states: list[str]) -> list[str]:
 
 
 def assert_within_limits(head: dict, ticks: list[dict]) -> None:
-    """Numerically from the log: every step's position, velocity and acceleration within the
-    header's limits; the logged rates are the pose's exact derivatives (continuity)."""
+    """Numerically from the log: every step's position, velocity, acceleration and jerk
+    (|d acc| / dt) within the header's limits; the logged rates are the pose's exact
+    derivatives (continuity)."""
     dt = 1.0 / head["rate_hz"]
     assert [r["k"] for r in ticks] == list(range(len(ticks)))  # one line per tick, none lost
-    for axis, vel in (("roll", "roll_rate"), ("lateral", "lateral_vel")):
+    for axis, vel, acc in (("roll", "roll_rate", "roll_acc"),
+                           ("lateral", "lateral_vel", "lateral_acc")):
         lim = head["limits"][axis]
         p = [r[axis] for r in ticks]
         v = [r[vel] for r in ticks]
+        a = [r[acc] for r in ticks]
         assert max(abs(x) for x in p) <= lim["position"] + 1e-12
+        assert max(abs(x) for x in a) <= lim["acceleration"]
         for i in range(1, len(p)):
             assert abs(p[i] - p[i - 1]) / dt <= lim["velocity"] * (1 + 1e-9) + 1e-12
             assert abs(v[i] - v[i - 1]) / dt <= lim["acceleration"] * (1 + 1e-9) + 1e-9
+            assert abs(a[i] - a[i - 1]) / dt <= lim["jerk"] * (1 + 1e-9) + 1e-9, (
+                axis, ticks[i]["state"], i)
             assert p[i] - p[i - 1] == pytest.approx(0.5 * (v[i] + v[i - 1]) * dt, abs=1e-12)
         for i in range(2, len(p)):
             acc = (p[i] - 2 * p[i - 1] + p[i - 2]) / (dt * dt)
@@ -196,7 +202,8 @@ def test_stream_tracks_stops_restarts_and_sigterm_fades(tmp_path: Path) -> None:
         b.close()
     head, ticks, foot = b.read_log()
     cfg = load_config(b.cfg_path)
-    assert head["limits"]["roll"] == {"position": 0.6, "velocity": 1.0, "acceleration": 4.0}
+    assert head["limits"]["roll"] == {"position": 0.6, "velocity": 1.0, "acceleration": 4.0,
+                                      "jerk": 40.0}
     assert head["limits"]["lateral"]["position"] == 4.5
     states = [r["state"] for r in ticks]
     assert runs_of(states) == [
@@ -446,6 +453,27 @@ def test_bad_config_and_busy_port_exit_2(tmp_path: Path, capsys) -> None:
         code = cli_main(["bridge", "--endpoint", f"tcp://127.0.0.1:{port}", "--control",
                          f"tcp://127.0.0.1:{free_port()}"])
     assert code == 2 and "cannot bind" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "yaml,expect",
+    [
+        ("bridge:\n  roll:\n    jerk: 0\n", "bad.yaml:3: bridge.roll.jerk: 0 is out of range"),
+        ("bridge:\n  lateral:\n    jerk: .nan\n", "bad.yaml:3: bridge.lateral.jerk: expected a"),
+        ("bridge:\n  lateral:\n    jerk: 15.0\n",
+         "bridge.monitor.lateral.jerk: 15.0 must be wider than the limit bridge.lateral.jerk"),
+        # full acceleration must be reachable before the engage speed: 2^2 / (0.5 * 1.5)
+        ("bridge:\n  lateral:\n    jerk: 5.0\n", "bridge.lateral.jerk: 5.0 is too small"),
+        ("bridge:\n  max_seq_gap: 0\n", "bad.yaml:2: bridge.max_seq_gap: 0 is out of range"),
+    ],
+)
+def test_bad_jerk_or_seq_gap_exit_2_with_one_line(tmp_path: Path, capsys, yaml: str,
+                                                   expect: str) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(yaml)
+    assert cli_main(["bridge", "--config", str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and expect in err, err
 
 
 def test_endpoint_locality() -> None:
