@@ -452,8 +452,13 @@ class BridgeCore:
 
         engaged = self.state in (ENGAGING, TRACKING)
         m = self.last_run
+        held = False
         if engaged and m is not None:
-            ahead = min(max(t - self.last_run_t, 0.0), s.extrapolate_s)
+            since = max(t - self.last_run_t, 0.0)
+            ahead = min(since, s.extrapolate_s)
+            # beyond the horizon the command holds that pose, at rest: a target that kept its
+            # rate (or acceleration) while its pose stood still would drag the platform past it
+            held = since > s.extrapolate_s
             goal = {
                 "roll": (m.roll, m.roll_rate, self.last_run_roll_acc),
                 "lateral": (m.lateral, m.lateral_vel, m.lateral_acc),
@@ -474,6 +479,8 @@ class BridgeCore:
             gv = _clamp(gv, -lim.velocity, lim.velocity)
             g = _clamp(g + (gv + 0.5 * ga * ahead) * ahead, -lim.position, lim.position)
             gv = _clamp(gv + ga * ahead, -lim.velocity, lim.velocity)
+            if held:
+                gv = ga = 0.0
             cmd[name] = g
             cmd_v[name] = gv
             ax = self.axes[name]

@@ -432,3 +432,31 @@ def test_monitor_trips_on_a_jerk_beyond_its_bound(settings: CoreSettings) -> Non
     core.axes["roll"].a = 5.0
     out = core.step(0.0, [], None)
     assert out.state == FAULT and "roll jerk" in core.fault_reason
+
+
+def test_a_stalled_stream_holds_its_last_pose_at_rest(settings: CoreSettings) -> None:
+    """Tracking a command moving at 0.1 rad/s, the messages stop (the stream is not stale
+    yet): past the extrapolation horizon the command is the extrapolated pose at rest, and the
+    pose stops on it; it does not carry on at the last rate (before: 9.5 mrad beyond it, and
+    resting there), overshooting at most the braking curve's stop from that rate."""
+    import dataclasses
+
+    s = dataclasses.replace(settings, stale_s=0.5)
+    core = BridgeCore(s)
+    dt = s.dt
+    k_end = int(round(6.0 / dt))
+    for k in range(k_end):
+        t = k * dt
+        res = [Message(k, t, 0, -0.3 + 0.3 * t / 6.0 * 2.0, 0.0, 0.1, 0.0, 0.0, "run")] if (
+            k % 2 == 0) else []
+        out = core.step(t, res, None)
+    assert out.state == TRACKING and out.roll_rate == pytest.approx(0.1, abs=1e-3)
+    last_t = (k_end - 2) * dt  # the last message
+    held = core.last_run.roll + 0.1 * s.extrapolate_s
+    outs = [core.step(k * dt, [], None) for k in range(k_end, k_end + int(0.45 / dt))]
+    assert all(o.state == TRACKING for o in outs)
+    assert all(o.roll_cmd == pytest.approx(held, abs=1e-12) for o in outs if o.t - last_t > 0.021)
+    a_b, j_b = s.roll.acceleration / 2, s.roll.jerk / 2
+    over = 0.1**2 / (2 * a_b) + 0.1 * a_b / (2 * j_b)  # the braking curve's stop from 0.1 rad/s
+    assert max(o.roll for o in outs) <= held + over
+    assert outs[-1].roll == pytest.approx(held, abs=1e-4) and abs(outs[-1].roll_rate) < 1e-3
