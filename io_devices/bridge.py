@@ -22,11 +22,13 @@ import shutil
 import signal
 import sys
 import time
+import traceback
 from pathlib import Path
 from typing import IO, Any
 
 from app.errors import UsageError
 from io_devices.bridge_core import AXES, BridgeCore, CoreSettings, TickOut
+from io_devices.bridge_rescue import LastResortFade
 from io_devices.motion_protocol import Envelope, Rejected, StreamValidator
 from io_devices.platforms import DATAGRAM, make_platform
 
@@ -240,12 +242,14 @@ class BridgeProcess:
             self.err = None
 
     def run(self) -> int:
-        import zmq
-
+        """The loop until parked after a stop request: 0, or 1 when it leaves from a FAULT at
+        neutral. An unexpected error inside the loop ends in the last-resort fade: 3 once the
+        platform is at neutral, 4 when the platform itself failed (docs/MOTION.md)."""
         core = self.core
-        dt = self.settings.dt
+
         def on_signal(signum, frame) -> None:
-            # every signal only asks for the fade; a second one does not cut it short
+            # every signal only asks for the fade; a second one does not cut it short (and
+            # during a last-resort fade nothing listens: that fade finishes too)
             core.request_stop()
 
         # SIGHUP too: a closed terminal or a dropped ssh session must fade, not kill mid-run
@@ -253,6 +257,30 @@ class BridgeProcess:
         if hasattr(signal, "SIGHUP"):
             sigs.append(signal.SIGHUP)
         old = {s: signal.signal(s, on_signal) for s in sigs}
+        self._t0 = time.monotonic()
+        self._sent: tuple[int, TickOut] | None = None  # the last pose the platform took
+        self._logged_k = -1  # the last tick the loop logged
+        self.k = 0
+        code = 0
+        error = None
+        try:
+            try:
+                code = self._loop()
+            except Exception as exc:  # a bug inside the loop: the last resort, not a traceback
+                error = exc
+                code = self._last_resort(exc)
+        finally:
+            for s, h in old.items():
+                signal.signal(s, h)
+            self._footer(code, error)
+            self._teardown(quiet=True)
+        return code
+
+    def _loop(self) -> int:
+        import zmq
+
+        core = self.core
+        dt = self.settings.dt
         if self._log:
             self._write(self.header())
         self.say(
@@ -262,78 +290,207 @@ class BridgeProcess:
         stdin_ok = sys.stdin is not None and sys.stdin.isatty()
         said_stop = False
         k = 0
-        t0 = time.monotonic()
+        t0 = self._t0 = time.monotonic()
         feedback = None
-        code = 0
-        try:
-            while True:
-                deadline = t0 + k * dt
-                now = time.monotonic()
-                if now < deadline:
-                    time.sleep(deadline - now)
-                elif now - deadline > dt:
-                    # behind by more than a tick: resynchronise instead of catching up, so
-                    # the platform never gets a burst of poses (each step stays within the
-                    # limits per tick; a stall only slows the motion down)
-                    self.overruns += 1
-                    t0 = now - k * dt
-                t = k * dt
-                self.k = k
-                # socket trouble is reported and survived: the platform must keep getting
-                # commands (a fade) whatever happens to the input side
-                results = []
-                for part in ("receive", "events", "control"):
-                    try:
-                        if part == "receive":
-                            results = self._drain(zmq)
-                        elif part == "events":
-                            self._events(zmq)
-                        else:
-                            self._control(zmq)
-                    except zmq.ZMQError as exc:
-                        self.io_errors += 1
-                        if self.io_errors <= 10:
-                            self.say(f"t={t:.3f} {part}: {exc} (carrying on)")
-                if stdin_ok:
-                    self._stdin()
-                out = core.step(t, results, feedback)
-                # announced after the step: a signal can land at any moment, and the step
-                # that acted on it (possibly ending the loop when parked) must not go unsaid
-                if core.stop_requested and not said_stop:
-                    said_stop = True
-                    self.say(f"t={t:.3f} stop requested: fading to neutral, then exiting")
+        while True:
+            deadline = t0 + k * dt
+            now = time.monotonic()
+            if now < deadline:
+                time.sleep(deadline - now)
+            elif now - deadline > dt:
+                # behind by more than a tick: resynchronise instead of catching up, so
+                # the platform never gets a burst of poses (each step stays within the
+                # limits per tick; a stall only slows the motion down)
+                self.overruns += 1
+                t0 = self._t0 = now - k * dt
+            t = k * dt
+            self.k = k
+            # socket trouble is reported and survived: the platform must keep getting
+            # commands (a fade) whatever happens to the input side
+            results = []
+            for part in ("receive", "events", "control"):
+                try:
+                    if part == "receive":
+                        results = self._drain(zmq)
+                    elif part == "events":
+                        self._events(zmq)
+                    else:
+                        self._control(zmq)
+                except zmq.ZMQError as exc:
+                    self.io_errors += 1
+                    if self.io_errors <= 10:
+                        self.say(f"t={t:.3f} {part}: {exc} (carrying on)")
+            if stdin_ok:
+                self._stdin()
+            out = core.step(t, results, feedback)
+            # announced after the step: a signal can land at any moment, and the step
+            # that acted on it (possibly ending the loop when parked) must not go unsaid
+            if core.stop_requested and not said_stop:
+                said_stop = True
+                self.say(f"t={t:.3f} stop requested: fading to neutral, then exiting")
+            try:
                 self.platform.command(k, time.monotonic_ns(), out)
+            except Exception as exc:
+                raise PlatformFailed("command", exc) from exc
+            self._sent = (k, out)
+            try:
                 feedback = self.platform.feedback()
-                if out.changed:
-                    self.say(f"t={t:.3f} {out.changed}")
-                rejects = self._rejects(t, results)
-                if self._log:
-                    self._tick_line(out, time.monotonic() - t0, feedback, k, rejects)
-                k += 1
-                if core.done:
-                    break
-                if self.max_seconds is not None and t >= self.max_seconds:
-                    core.request_stop()
-            code = 1 if core.state == "FAULT" else 0
-            if core.stop_requested and not said_stop:  # a signal after the last check
-                self.say(f"t={k * dt:.3f} stop requested: fading to neutral, then exiting")
-            self.say(f"t={k * dt:.3f} parked; exiting ({core.state})")
-        finally:
-            for s, h in old.items():
-                signal.signal(s, h)
+            except Exception as exc:
+                raise PlatformFailed("feedback", exc) from exc
+            if out.changed:
+                self.say(f"t={t:.3f} {out.changed}")
+            rejects = self._rejects(t, results)
             if self._log:
-                self._write({
-                    "kind": "footer",
-                    "ticks": k,
-                    "state": core.state,
-                    "overruns": self.overruns,
-                    "io_errors": self.io_errors,
-                    **self._counters(),
-                    "reasons": dict(self.validator.reasons),
-                    **(self.platform.stats() if self.platform else {}),
-                })
-            self._teardown()
-        return code
+                self._tick_line(out, time.monotonic() - t0, feedback, k, rejects)
+            self._logged_k = k
+            k += 1
+            self.k = k
+            if core.done:
+                break
+            if self.max_seconds is not None and t >= self.max_seconds:
+                core.request_stop()
+        if core.stop_requested and not said_stop:  # a signal after the last check
+            self.say(f"t={k * dt:.3f} stop requested: fading to neutral, then exiting")
+        self.say(f"t={k * dt:.3f} parked; exiting ({core.state})")
+        return 1 if core.state == "FAULT" else 0
+
+    # --- the last resort: written apart from the loop, the core and the log writer
+    def _last_resort(self, exc: Exception) -> int:
+        """Report the error (one line on stderr, a record in the log), then fade the platform
+        from the last pose it took to neutral (io_devices/bridge_rescue.py), commanding it
+        every tick; when the platform itself raised on a command, nothing can be commanded."""
+        dt = 1.0 / self.b.rate_hz
+        part = exc.part if isinstance(exc, PlatformFailed) else None
+        err = exc.error if isinstance(exc, PlatformFailed) else exc
+        k = self._sent[0] + 1 if self._sent else self.k
+        t = k * dt
+        text = _one_line(err)
+        if self._sent and self._sent[0] != self._logged_k:
+            # the platform took this pose but the loop failed before logging it
+            k_sent, out = self._sent
+            self._rescue_log({"kind": "tick", "k": k_sent, "t": out.t, "state": out.state,
+                              "roll": out.roll, "lateral": out.lateral,
+                              "roll_rate": out.roll_rate, "lateral_vel": out.lateral_vel,
+                              "roll_acc": out.roll_acc, "lateral_acc": out.lateral_acc,
+                              "roll_cmd": out.roll_cmd, "lateral_cmd": out.lateral_cmd,
+                              "logged_by": "last resort"})
+        if part == "command":
+            self._rescue_say(
+                f"t={t:.3f} platform error (command): {text}; the platform cannot be "
+                f"commanded: its last command stands; exiting ({EXIT_PLATFORM})"
+            )
+            self._rescue_log({"kind": "error", "k": k, "t": t, "error": text,
+                              "where": "platform.command", "traceback": _trace(err),
+                              "action": "none: the platform cannot be commanded",
+                              "exit": EXIT_PLATFORM})
+            return EXIT_PLATFORM
+        where = "platform.feedback" if part == "feedback" else _where(err)
+        self._rescue_say(
+            f"t={t:.3f} internal error ({where}): {text}; last-resort fade to neutral, then "
+            f"exit {EXIT_INTERNAL}"
+        )
+        self._rescue_log({"kind": "error", "k": k, "t": t, "error": text, "where": where,
+                          "traceback": _trace(err), "action": "last-resort fade",
+                          "exit": EXIT_INTERNAL})
+        try:
+            return self._fade(k, feedback=part != "feedback")
+        except Exception as exc2:  # the fade's own code failed: nothing more can be done
+            self._rescue_say(f"last-resort fade failed: {_one_line(exc2)}; the platform "
+                             f"holds its last command; exiting ({EXIT_PLATFORM})")
+            return EXIT_PLATFORM
+
+    def _fade(self, k: int, feedback: bool) -> int:
+        dt = 1.0 / self.b.rate_hz
+        if self._sent:
+            last = self._sent[1]
+            start = {"roll": (last.roll, last.roll_rate, last.roll_acc),
+                     "lateral": (last.lateral, last.lateral_vel, last.lateral_acc)}
+        else:  # nothing commanded yet: the platform is where the bridge found it, neutral
+            start = {"roll": (0.0, 0.0, 0.0), "lateral": (0.0, 0.0, 0.0)}
+        limits = {a: (getattr(self.b, a).position, getattr(self.b, a).velocity,
+                      getattr(self.b, a).acceleration, getattr(self.b, a).jerk) for a in AXES}
+        fade = LastResortFade(start, limits, dt)
+        t0 = self._t0
+        while not fade.done:
+            deadline = t0 + k * dt
+            now = time.monotonic()
+            if now < deadline:
+                time.sleep(deadline - now)
+            elif now - deadline > dt:  # behind: resynchronise, never a burst of poses
+                t0 = now - k * dt
+            pose = fade.next()
+            (rp, rv, ra), (lp, lv, la) = pose["roll"], pose["lateral"]
+            out = TickOut(t=k * dt, state="FAULT", roll=rp, roll_rate=rv, roll_acc=ra,
+                          lateral=lp, lateral_vel=lv, lateral_acc=la, roll_cmd=0.0,
+                          lateral_cmd=0.0, msg_roll=None, msg_lateral=None, msg_t=None,
+                          seq=None)
+            try:
+                self.platform.command(k, time.monotonic_ns(), out)
+            except Exception as exc:
+                self._rescue_say(
+                    f"t={k * dt:.3f} platform error (command) during the last-resort fade: "
+                    f"{_one_line(exc)}; its last command stands; exiting ({EXIT_PLATFORM})"
+                )
+                return EXIT_PLATFORM
+            line = {"kind": "tick", "k": k, "t": k * dt, "wall": time.monotonic() - t0,
+                    "state": "FAULT", "rescue": True, "roll": rp, "lateral": lp,
+                    "roll_rate": rv, "lateral_vel": lv, "roll_acc": ra, "lateral_acc": la}
+            if feedback:
+                try:
+                    fb = self.platform.feedback()
+                except Exception:
+                    feedback = False
+                    fb = None
+                if fb is not None:
+                    line["platform_roll"] = fb.get("roll")
+                    line["platform_lateral"] = fb.get("lateral")
+            self._rescue_log(line)
+            k += 1
+            self.k = k
+        self._rescue_say(f"t={k * dt:.3f} last-resort fade: at neutral; exiting "
+                         f"({EXIT_INTERNAL})")
+        return EXIT_INTERNAL
+
+    def _rescue_say(self, text: str) -> None:
+        """``say`` without its assumptions: anything a dead stderr raises is dropped."""
+        try:
+            if self.err is not None:
+                print(f"lrsim bridge: {text}", file=self.err, flush=True)
+        except Exception:
+            self.err = None
+
+    def _rescue_log(self, obj: dict) -> None:
+        """One log line without ``_write``: any failure ends logging, never the fade."""
+        if self._log is None:
+            return
+        try:
+            self._log.write(json.dumps(obj, separators=(",", ":"), allow_nan=True,
+                                       default=repr) + "\n")
+        except Exception:
+            self._log = None
+
+    def _footer(self, code: int, error: Exception | None) -> None:
+        if self._log is None:
+            return
+        try:
+            foot = {
+                "kind": "footer",
+                "ticks": self.k,
+                "state": "FAULT" if error is not None else self.core.state,
+                "exit": code,
+                "overruns": self.overruns,
+                "io_errors": self.io_errors,
+                **self._counters(),
+                "reasons": dict(self.validator.reasons),
+                **(self.platform.stats() if self.platform else {}),
+            }
+            if error is not None:
+                foot["error"] = _one_line(error.error if isinstance(error, PlatformFailed)
+                                          else error)
+        except Exception as exc:  # whatever broke the loop may break the counters too
+            foot = {"kind": "footer", "ticks": self.k, "state": "FAULT", "exit": code,
+                    "footer_error": _one_line(exc)}
+        self._rescue_log(foot)
 
     def _drain(self, zmq) -> list:
         results = []
@@ -474,16 +631,67 @@ class BridgeProcess:
                 pass
             self._log = None
 
-    def _teardown(self) -> None:
+    def _teardown(self, quiet: bool = False) -> None:
+        """Close everything; ``quiet`` (at the end of ``run``): a part that raises is reported
+        in one line and the rest still closes, so the exit status stays the documented one."""
+        parts = (("log", self._close_log), ("platform", self._close_platform),
+                 ("authenticator", self._stop_auth), ("sockets",
+                                                      lambda: self.ctx.destroy(linger=0)))
+        for what, close in parts:
+            if not quiet:
+                close()
+                continue
+            try:
+                close()
+            except Exception as exc:
+                self._rescue_say(f"closing the {what}: {_one_line(exc)}")
+
+    def _close_log(self) -> None:
         if self._log:
-            self._log.close()
-            self._log = None
+            log, self._log = self._log, None
+            log.close()
+
+    def _close_platform(self) -> None:
         if self.platform is not None:
             self.platform.close()
+
+    def _stop_auth(self) -> None:
         if self.auth is not None:
-            self.auth.stop()
-            self.auth = None
-        self.ctx.destroy(linger=0)
+            auth, self.auth = self.auth, None
+            auth.stop()
 
 
-__all__ = ["BridgeProcess", "endpoint_is_local", "make_keys"]
+#: Exit statuses of ``lrsim bridge`` beyond 0 (parked), 1 (left from a FAULT at neutral) and
+#: 2 (bad options or config): an unexpected error inside the loop.
+EXIT_INTERNAL = 3  # the last-resort fade brought the platform to neutral
+EXIT_PLATFORM = 4  # the platform failed (or the fade could not run): its last command stands
+
+
+class PlatformFailed(Exception):
+    """The platform back-end raised in ``part`` (command or feedback)."""
+
+    def __init__(self, part: str, error: Exception) -> None:
+        super().__init__(f"{part}: {error}")
+        self.part = part
+        self.error = error
+
+
+def _one_line(exc: BaseException) -> str:
+    text = f"{type(exc).__name__}: {exc}"
+    return " ".join(text.split())[:300]
+
+
+def _where(exc: BaseException) -> str:
+    """file:line in function of the innermost frame (for the operator's one line)."""
+    tb = traceback.extract_tb(exc.__traceback__)
+    if not tb:
+        return "bridge loop"
+    f = tb[-1]
+    return f"{Path(f.filename).name}:{f.lineno} in {f.name}"
+
+
+def _trace(exc: BaseException) -> str:
+    return "".join(traceback.format_exception(type(exc), exc, exc.__traceback__))
+
+
+__all__ = ["EXIT_INTERNAL", "EXIT_PLATFORM", "BridgeProcess", "endpoint_is_local", "make_keys"]

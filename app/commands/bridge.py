@@ -13,6 +13,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Bind a SUB socket for the simulator's motion stream, validate every "
         "message, and drive the platform within its limits; park it whenever the stream "
         "stops, stalls or goes wrong. SIGINT/SIGTERM fade to neutral, then exit.",
+        epilog="exit status: 0 parked after a stop; 1 stopped in FAULT, at neutral; 2 bad "
+        "options or config; 3 an internal error, the last-resort fade brought the platform to "
+        "neutral; 4 the platform failed, its last command stands (docs/MOTION.md)",
     )
     p.add_argument("--endpoint", metavar="EP", help="SUB endpoint to bind (bridge.endpoint)")
     p.add_argument("--control", metavar="EP", help="REP control endpoint (bridge.control)")

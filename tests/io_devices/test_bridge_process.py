@@ -21,8 +21,9 @@ import zmq.auth
 
 from app.cli import main as cli_main
 from app.config import load_config
+from io_devices.bridge_core import BridgeCore
 from io_devices.motion_protocol import encode
-from io_devices.platforms import DATAGRAM, unpack_datagram
+from io_devices.platforms import DATAGRAM, SimPlatform, unpack_datagram
 from pilot_models.batch import simulate
 from plant import channels as ch
 
@@ -668,3 +669,161 @@ def test_one_forged_huge_seq_does_not_fade_a_tracked_stream(tmp_path: Path) -> N
     assert all("rejects" not in r for r in ticks[k_forged + 1:])
     # the stream's messages keep being accepted: about two valid ones every four ticks
     assert ticks[k_stop]["valid"] - ticks[k_forged]["valid"] >= 0.35 * (k_stop - k_forged)
+
+
+# --- an unexpected error inside the bridge's loop: the last-resort fade
+
+
+class _CoreFailsMidMotion(BridgeCore):
+    """A bug in the core: its step raises once it has been ENGAGING for ``after`` ticks
+    (both axes are then moving towards the command)."""
+
+    def __init__(self, s, after: int) -> None:
+        super().__init__(s)
+        self.after = after
+        self.engaging = 0
+
+    def step(self, t, results=(), feedback=None):
+        if self.state == "ENGAGING":
+            self.engaging += 1
+            if self.engaging > self.after:
+                raise ZeroDivisionError("injected fault in the core")
+        return super().step(t, results, feedback)
+
+
+class _SimFailsAfter(SimPlatform):
+    """The simulated platform, whose ``command`` or ``feedback`` raises after ``n`` calls;
+    it counts the commands it took (and keeps following them)."""
+
+    def __init__(self, dt: float, fail: str, n: int) -> None:
+        super().__init__(dt)
+        self.fail, self.n, self.commands, self.feedbacks = fail, n, 0, 0
+
+    def command(self, tick, stamp_ns, out) -> None:
+        if self.fail == "command" and self.commands >= self.n:
+            raise OSError(5, "injected fault in the platform's link")
+        self.commands += 1
+        super().command(tick, stamp_ns, out)
+
+    def feedback(self):
+        self.feedbacks += 1
+        if self.fail == "feedback" and self.feedbacks > self.n:
+            raise ValueError("injected fault in the platform's feedback")
+        return super().feedback()
+
+
+def _run_with_fault(tmp_path: Path, fault: str):
+    """A real bridge (sockets, sim platform, log) tracking a stream towards roll 0.5 rad,
+    lateral -1.5 m; ``fault`` strikes mid-engage. Returns (status, log lines, stderr, bp)."""
+    import io
+
+    from io_devices.bridge import BridgeProcess
+
+    cfg = _in_process_cfg()
+    log = tmp_path / "b.jsonl"
+    err = io.StringIO()
+    bp = BridgeProcess(cfg.bridge, log_path=str(log), max_seconds=20.0, err=err)
+    after = 160  # ticks of ENGAGING (0.8 s): roll and lateral at speed
+    if fault == "core":
+        bp.core = _CoreFailsMidMotion(bp.settings, after)
+    elif fault == "validator":
+        real = bp.validator.check
+        calls = [0]
+
+        def check(data, now_ns):
+            calls[0] += 1
+            if calls[0] > 10 + after // 2:  # a message every other tick
+                raise KeyError("injected fault in the validator")
+            return real(data, now_ns)
+
+        bp.validator.check = check
+    else:  # platform feedback or command: the sim platform itself fails
+        bp.platform = _SimFailsAfter(bp.settings.dt, fault, 20 + after)
+    ctx = zmq.Context()
+    stop = threading.Event()
+    th = _publish_until(ctx, cfg.bridge.endpoint, stop, 0.5, -1.5)
+    try:
+        code = bp.run()
+    finally:
+        stop.set()
+        th.join(5)
+        ctx.destroy(linger=0)
+    lines = [json.loads(x) for x in log.read_text().splitlines()]
+    return code, lines, err.getvalue(), bp
+
+
+def _steps_within_limits(head: dict, ticks: list[dict]) -> None:
+    """Each tick and each change over a tick within the header's limits (the fade's samples
+    lie on a smooth plan: its changes are means of derivatives within the limits)."""
+    dt = 1.0 / head["rate_hz"]
+    assert [r["k"] for r in ticks] == list(range(ticks[0]["k"], ticks[0]["k"] + len(ticks)))
+    tol = 1 + 1e-9
+    for axis, vel, acc in (("roll", "roll_rate", "roll_acc"),
+                           ("lateral", "lateral_vel", "lateral_acc")):
+        lim = head["limits"][axis]
+        for r0, r1 in zip(ticks, ticks[1:]):
+            assert abs(r1[axis]) <= lim["position"] * tol
+            assert abs(r1[vel]) <= lim["velocity"] * tol
+            assert abs(r1[acc]) <= lim["acceleration"] * tol
+            assert abs(r1[axis] - r0[axis]) / dt <= lim["velocity"] * tol, (axis, r1["k"])
+            assert abs(r1[vel] - r0[vel]) / dt <= lim["acceleration"] * tol, (axis, r1["k"])
+            assert abs(r1[acc] - r0[acc]) / dt <= lim["jerk"] * tol, (axis, r1["k"])
+
+
+@pytest.mark.parametrize("fault", ["core", "validator", "feedback"])
+def test_an_error_in_the_loop_fades_to_neutral_within_the_limits(tmp_path: Path,
+                                                                 fault: str) -> None:
+    """A bug raises inside the loop mid-engage (in the core's step, in the validator, in the
+    platform's feedback): one line on stderr, an error record in the log, then the platform is
+    commanded every tick from its last pose to exactly neutral, each step within position,
+    velocity, acceleration and jerk; exit 3. Before, the exception left the platform where
+    it was (and moving)."""
+    code, lines, err, bp = _run_with_fault(tmp_path, fault)
+    assert code == 3
+    head = lines[0]
+    i_err = next(i for i, r in enumerate(lines) if r["kind"] == "error")
+    rec = lines[i_err]
+    assert "injected fault" in rec["error"] and rec["exit"] == 3
+    assert rec["action"] == "last-resort fade" and "Traceback" in rec["traceback"]
+    before = [r for r in lines[1:i_err] if r["kind"] == "tick"]
+    fade = [r for r in lines[i_err + 1:] if r["kind"] == "tick"]
+    assert before[-1]["state"] == "ENGAGING"
+    assert abs(before[-1]["lateral_vel"]) > 0.5 and abs(before[-1]["roll_rate"]) > 0.1
+    assert fade and all(r["rescue"] and r["state"] == "FAULT" for r in fade)
+    assert fade[0]["k"] == before[-1]["k"] + 1  # no tick without a command
+    _steps_within_limits(head, [before[-1], *fade])
+    last = fade[-1]
+    assert (last["roll"], last["roll_rate"], last["roll_acc"]) == (0.0, 0.0, 0.0)
+    assert (last["lateral"], last["lateral_vel"], last["lateral_acc"]) == (0.0, 0.0, 0.0)
+    assert lines[-1]["kind"] == "footer" and lines[-1]["exit"] == 3
+    assert "injected fault" in lines[-1]["error"]
+    # the operator reads one line about the error (no traceback), then the end of the fade
+    said = [x for x in err.splitlines() if "injected fault" in x]
+    assert len(said) == 1 and "internal error" in said[0] and "Traceback" not in err
+    assert err.splitlines()[-1].endswith("last-resort fade: at neutral; exiting (3)")
+    if fault == "feedback":  # the platform still took every command of the fade
+        # the tick whose feedback failed was commanded: the last resort logged it
+        assert before[-1]["logged_by"] == "last resort"
+        assert bp.platform.commands == before[-1]["k"] + 1 + len(fade)
+        assert "platform_roll" not in fade[0]
+        assert abs(bp.platform.x["lateral"]) < 0.02  # the servo followed it home
+    else:
+        assert abs(fade[-1]["platform_lateral"]) < 0.02
+
+
+def test_a_platform_that_fails_on_a_command_is_reported_and_not_commanded_again(
+    tmp_path: Path,
+) -> None:
+    """The platform's command raises: nothing can be commanded; one line says so, the log
+    records it, the bridge exits 4 and never calls the platform's command again."""
+    code, lines, err, bp = _run_with_fault(tmp_path, "command")
+    assert code == 4
+    assert bp.platform.commands == 20 + 160  # the failing call was the last one
+    rec = next(r for r in lines if r["kind"] == "error")
+    assert rec["where"] == "platform.command" and rec["exit"] == 4
+    assert "injected fault in the platform's link" in rec["error"]
+    assert not any(r.get("rescue") for r in lines)
+    said = [x for x in err.splitlines() if "injected fault" in x]
+    assert len(said) == 1 and "platform error (command)" in said[0]
+    assert "last command stands" in said[0] and "Traceback" not in err
+    assert lines[-1]["kind"] == "footer" and lines[-1]["exit"] == 4
