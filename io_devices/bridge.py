@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import ipaddress
 import json
+import math
 import os
 import select
 import shutil
@@ -407,6 +408,11 @@ class BridgeProcess:
                      "lateral": (last.lateral, last.lateral_vel, last.lateral_acc)}
         else:  # nothing commanded yet: the platform is where the bridge found it, neutral
             start = {"roll": (0.0, 0.0, 0.0), "lateral": (0.0, 0.0, 0.0)}
+        if not all(math.isfinite(x) for pose in start.values() for x in pose):
+            self._rescue_say(f"t={k * dt:.3f} last-resort fade: the last pose sent is not a "
+                             f"number ({start}); nothing to fade from: its last command "
+                             f"stands; exiting ({EXIT_PLATFORM})")
+            return EXIT_PLATFORM
         limits = {a: (getattr(self.b, a).position, getattr(self.b, a).velocity,
                       getattr(self.b, a).acceleration, getattr(self.b, a).jerk) for a in AXES}
         fade = LastResortFade(start, limits, dt)

@@ -827,3 +827,48 @@ def test_a_platform_that_fails_on_a_command_is_reported_and_not_commanded_again(
     assert len(said) == 1 and "platform error (command)" in said[0]
     assert "last command stands" in said[0] and "Traceback" not in err
     assert lines[-1]["kind"] == "footer" and lines[-1]["exit"] == 4
+
+
+class _CoreSendsNaN(BridgeCore):
+    """A bug that puts a NaN pose on the platform, then raises on the next tick."""
+
+    def __init__(self, s) -> None:
+        super().__init__(s)
+        self.engaging = 0
+
+    def step(self, t, results=(), feedback=None):
+        if self.engaging >= 50:
+            raise RuntimeError("injected fault after a NaN pose")
+        out = super().step(t, results, feedback)
+        if out.state == "ENGAGING":
+            self.engaging += 1
+            if self.engaging == 50:
+                out.roll = float("nan")
+        return out
+
+
+def test_no_fade_from_a_pose_that_is_not_a_number(tmp_path: Path) -> None:
+    """The last pose the platform took is NaN: there is no pose to fade from. One line says
+    so and the bridge exits 4 at once (it does not command NaN forever)."""
+    import io
+
+    from io_devices.bridge import BridgeProcess
+
+    cfg = _in_process_cfg()
+    err = io.StringIO()
+    bp = BridgeProcess(cfg.bridge, log_path=str(tmp_path / "b.jsonl"), max_seconds=20.0,
+                       err=err)
+    bp.core = _CoreSendsNaN(bp.settings)
+    ctx = zmq.Context()
+    stop = threading.Event()
+    th = _publish_until(ctx, cfg.bridge.endpoint, stop, 0.5, -1.5)
+    try:
+        t_start = time.monotonic()
+        code = bp.run()
+        assert time.monotonic() - t_start < 10.0
+    finally:
+        stop.set()
+        th.join(5)
+        ctx.destroy(linger=0)
+    assert code == 4
+    assert "not a number" in err.getvalue() and "Traceback" not in err.getvalue()
