@@ -72,14 +72,24 @@ class AxisFade:
         return out
 
     def _brake(self, p: float, v: float, a: float) -> tuple[float, float, float]:
-        """One tick of the hardest brake against the motion (or against the acceleration)."""
-        c = self.jerk * self.dt
+        """One tick of the hardest brake against the motion (or against the acceleration), the
+        brake the limiter's safety filter certified; but where that would reverse the motion
+        within this tick, the tick ends at rest instead if that keeps within the position
+        limit (a reversal is what carried an axis moving slowly away from a limit over it)."""
+        dt = self.dt
+        c = self.jerk * dt
+        stop = -v / dt  # the acceleration that ends this tick at rest
+        at_rest_ok = abs(p + 0.5 * v * dt) <= self.pos
         if v > 0.0 or (v == 0.0 and a > 0.0):
             a1 = max(a - c, -self.acc)
+            if v + a1 * dt < 0.0 and a1 <= stop <= a + c and at_rest_ok:
+                a1 = stop
         else:
             a1 = min(a + c, self.acc)
-        v1 = v + a1 * self.dt
-        return p + 0.5 * (v + v1) * self.dt, v1, a1
+            if v + a1 * dt > 0.0 and a - c <= stop <= a1 and at_rest_ok:
+                a1 = stop
+        v1 = v + a1 * dt
+        return p + 0.5 * (v + v1) * dt, v1, a1
 
     def _make_plan(self, p: float, v: float, a: float) -> tuple | None:
         # beyond a limit already (a broken core, or a brake from a state the limiter never
@@ -114,6 +124,9 @@ class AxisFade:
         return None
 
     def _stop_fits(self, stop: tuple) -> bool:
+        """Every extreme of the stop within the limits less the margin; but the start position
+        (t = 0, already sent) may be anywhere up to its limit: from within the margin of a
+        position limit every stop was refused, and the brake that took over crossed it."""
         p, v, a, c2, c3, t_end = stop
         keep = 1.0 - _MARGIN
         if max(abs(2.0 * c2), abs(2.0 * c2 + 6.0 * c3 * t_end)) > self.jerk * keep:
@@ -134,7 +147,7 @@ class AxisFade:
             tr = -v * t_end / den
             if 0.0 < tr < t_end:
                 ts.append(tr)
-        return max(abs(_stop_at(stop, x)[0]) for x in ts) <= self.pos * keep
+        return max(abs(_stop_at(stop, x)[0]) for x in ts) <= max(self.pos * keep, abs(p))
 
 
 def _stop_coeffs(p: float, v: float, a: float, t_end: float) -> tuple:

@@ -109,3 +109,17 @@ def test_from_any_pose_the_limiter_reaches_the_fade_keeps_the_limits(lim, dt, pi
                 gv * lim.velocity, lim, lim.velocity, dt, a, ga * lim.acceleration)
     out, _ = fade(lim, dt, p, v, a)
     check_fade(lim, dt, out)
+
+
+@pytest.mark.parametrize("start", [
+    (0.5999999999997663, -0.0012134314048609734, -0.12134313985473451),  # found by hypothesis
+    (0.6, -0.001, -0.1),
+    (-0.6, 0.001, 0.1),
+    (0.6, 0.0, 0.0),
+])
+def test_at_a_limit_moving_slowly_away_the_fade_does_not_cross_it(start) -> None:
+    """Within the planner's margin of a limit, every plan used to be refused and the brake
+    against the (slow, outward-of-the-limit) motion reversed it, over the limit by 0.1 mrad."""
+    out, ax = fade(ROLL, 0.02, *start)
+    check_fade(ROLL, 0.02, out)
+    assert ax.braked == 0  # planned from the start
