@@ -227,10 +227,14 @@ def test_stream_tracks_stops_restarts_and_sigterm_fades(tmp_path: Path) -> None:
         k = round(r["msg_t"] / 0.01)
         assert r["msg_roll"] == pytest.approx(0.5 * fr[k, ch.PHI], abs=1e-12)
         assert r["msg_lateral"] == pytest.approx(0.06 * (fr[k, ch.Y] - 60.96), abs=1e-12)
-        # the limited pose follows the command closely while tracking
+        assert abs(r["platform_roll"] - r["roll"]) < 0.05  # the sim servo follows
+    # the limited pose follows the command closely while the stream lives (not in the
+    # stale_ms after the kill, when the last command is held and the axis comes to rest)
+    live = [r for r in first if r["seq"] < first[-1]["seq"]]
+    assert len(live) > 200
+    for r in live:
         assert abs(r["roll"] - r["msg_roll"]) < 0.02
         assert abs(r["lateral"] - r["msg_lateral"]) < 0.02
-        assert abs(r["platform_roll"] - r["roll"]) < 0.05  # the sim servo follows
     assert min(r["lateral"] for r in first) < -3.6  # the run starts at 0.06 (0 - D/2)
     err = b.stderr()
     assert "TRACKING->FADING: stale stream" in err and "stop requested" in err
