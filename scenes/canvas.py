@@ -186,7 +186,11 @@ class SurfaceCanvas:
             del px  # unlocks the surface
 
     def polygon(self, color: Color, points: Sequence[Point]) -> None:
-        self._pg.draw.polygon(self.surface, color, [(_c(x), _c(y)) for x, y in points])
+        lim = _LIM  # clamp only what is out of range (a call per coordinate cost 0.1 ms)
+        pts = [
+            (x if -lim < x < lim else _c(x), y if -lim < y < lim else _c(y)) for x, y in points
+        ]
+        self._pg.draw.polygon(self.surface, color, pts)
 
     def line(self, color: Color, a: Point, b: Point, width: int = 1, smooth: bool = False) -> None:
         seg = clip_segment(a, b, self.width - 1, self.height - 1)

@@ -47,26 +47,36 @@ class Camera:
     fov_deg: float
     pitch_down_deg: float
 
+    def __post_init__(self) -> None:
+        # constants of every projection, computed once (a frame projects ~10 times)
+        th = math.radians(self.pitch_down_deg)
+        object.__setattr__(self, "_cos_th", math.cos(th))
+        object.__setattr__(self, "_sin_th", math.sin(th))
+        f = 0.5 * self.width / math.tan(math.radians(self.fov_deg) / 2)
+        object.__setattr__(self, "_focal", f)
+
     @property
     def focal_px(self) -> float:
-        return 0.5 * self.width / math.tan(math.radians(self.fov_deg) / 2)
+        return self._focal
 
     def project(self, dx, height, depth, phi: float):
         """Screen (sx, sy) and camera depth of world points at lateral offset dx (m, from the
-        eye), height above ground and depth ahead; arrays welcome. Roll right (phi > 0)
-        turns the world anticlockwise on the screen."""
-        dx = np.asarray(dx, dtype=float)
-        dy = np.asarray(height, dtype=float) - self.eye_height_m
-        dz = np.asarray(depth, dtype=float)
-        th = math.radians(self.pitch_down_deg)
-        c, s = math.cos(th), math.sin(th)
-        y1 = dy * c + dz * s
-        z1 = dz * c - dy * s
+        eye), height above ground and depth ahead; floats or arrays (plain float arithmetic
+        for single points: numpy's per-call cost was a fifth of a frame). Roll right
+        (phi > 0) turns the world anticlockwise on the screen."""
+        dx, height, depth = (
+            v if isinstance(v, (float, int, np.ndarray)) else np.asarray(v, dtype=float)
+            for v in (dx, height, depth)
+        )
+        dy = height - self.eye_height_m
+        c, s = self._cos_th, self._sin_th
+        y1 = dy * c + depth * s
+        z1 = depth * c - dy * s
         cp, sp = math.cos(phi), math.sin(phi)
         xc = dx * cp - y1 * sp
         yc = dx * sp + y1 * cp
-        f = self.focal_px
-        zs = np.maximum(z1, 1e-6)
+        f = self._focal
+        zs = np.maximum(z1, 1e-6) if isinstance(z1, np.ndarray) else max(z1, 1e-6)
         return self.width / 2 + f * xc / zs, self.height / 2 - f * yc / zs, z1
 
     def lateral_reach(self, depth: float) -> float:
