@@ -568,20 +568,7 @@ def test_a_dead_stderr_never_stops_the_fade(tmp_path: Path) -> None:
     bp = BridgeProcess(cfg.bridge, log_path=str(log), max_seconds=2.0, err=_DeadStderr())
     ctx = zmq.Context()
     stop = threading.Event()
-
-    def publish() -> None:
-        pub = ctx.socket(zmq.PUB)
-        pub.setsockopt(zmq.LINGER, 0)
-        pub.connect(cfg.bridge.endpoint)
-        seq = 0
-        while not stop.is_set():
-            pub.send(_valid(seq, roll=0.05, lateral=0.1))
-            seq += 1
-            time.sleep(0.01)
-        pub.close()
-
-    th = threading.Thread(target=publish, daemon=True)
-    th.start()
+    th = _publish_until(ctx, cfg.bridge.endpoint, stop, 0.05, 0.1)
     try:
         assert bp.run() == 0
     finally:
