@@ -109,6 +109,8 @@ def learning_curve_figure(rows: list[Row], title: str = ""):
         for kind, style in (("training", dict(mfc="white", marker="o")),
                             ("measurement", dict(mfc="C0", marker="s"))):
             sel = [r for r in good if r.kind == kind]
+            if not sel:  # no legend entry for runs that have not happened
+                continue
             ax.plot([r.run for r in sel], [getattr(r, key) for r in sel], ls="none",
                     color="C0", label=kind, zorder=2, **style)
         other = [r for r in good if r.kind not in ("training", "measurement")]
@@ -129,6 +131,9 @@ def learning_curve_figure(rows: list[Row], title: str = ""):
             ax.axvspan(min(meas) - 0.5, max(meas) + 0.5, color="C0", alpha=0.07, lw=0)
     # beside the plot, never over it: inside, it hid the newest runs' markers (top right)
     axes[0].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8, frameon=False)
+    from matplotlib.ticker import MaxNLocator
+
+    axes[1].xaxis.set_major_locator(MaxNLocator(integer=True))  # runs are whole numbers
     axes[1].set_xlabel("run")
     axes[0].set_title(title or "learning curve")
     fig.tight_layout()

@@ -59,3 +59,24 @@ def test_bench_record_runs(capsys):
     res = json.loads(capsys.readouterr().out.splitlines()[-1])
     assert set(res["loop_ticks_per_s"]) == {"plain", "recorded"}
     assert res["realtime"]["recorded"]["p99_ms"] > 0
+
+
+def test_learning_curve_of_a_training_only_session_labels_what_is_there():
+    """Three training runs: the legend names training only (no "measurement" entry for runs
+    that have not happened) and the run axis ticks are whole runs."""
+    import matplotlib.pyplot as plt
+
+    from sessions.summary import Row, learning_curve_figure
+
+    rows = [Row(i, f"run-{i:03d}.lrrun", "training", "c", 1.0 / i, 3.0 / i, 6000, True, False,
+                "") for i in (1, 2, 3)]
+    fig = learning_curve_figure(rows, "S1")
+    try:
+        fig.canvas.draw()
+        labels = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+        assert labels == ["training"]
+        ticks = fig.axes[1].get_xticks()
+        shown = [t for t in ticks if 0.5 <= t <= 3.5]
+        assert shown == [1.0, 2.0, 3.0]
+    finally:
+        plt.close(fig)
