@@ -92,7 +92,7 @@ class KeyboardSource:
         self._listening = False
 
     def describe(self) -> dict:
-        return {"input": "keyboard", "rate_per_s": self.rate}
+        return {"input": "keyboard", "rate_per_s": self.rate, "invert": self.invert}
 
 
 class MouseSource:
@@ -154,4 +154,4 @@ class MouseSource:
         self._listening = False
 
     def describe(self) -> dict:
-        return {"input": "mouse", "width": self.width}
+        return {"input": "mouse", "width": self.width, "invert": self.invert}

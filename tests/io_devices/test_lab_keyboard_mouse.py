@@ -116,7 +116,7 @@ def test_arrow_keys_ramp_at_the_configured_rate(monkeypatch, tmp_path, capsys, q
     )
     out = out_json(capsys)
     assert out["complete"] and out["ticks"] == 120 and stick.size == 120
-    assert out["input"] == {"input": "keyboard", "rate_per_s": rate}
+    assert out["input"] == {"input": "keyboard", "rate_per_s": rate, "invert": False}
     k = np.arange(120)
     on, off, left = 9 + LAG, 59 + LAG, 79 + LAG  # first ticks that read the new keys
     axis = np.select(
@@ -247,6 +247,7 @@ def test_mouse_x_drives_the_stick(monkeypatch, tmp_path, capsys, quiet_queue, in
     _, stick = lrsim_run(monkeypatch, tmp_path, args, script, WINDOW)
     out = out_json(capsys)
     assert out["complete"] and stick.size == 100 and out["input"]["width"] == 320
+    assert out["input"]["invert"] is invert  # the record says how the stick was read
     x = np.full(100, np.nan)  # pointer x the source reads at each tick (nan: none yet)
     for k0, xk in [*xs.items(), (79, 240)]:
         x[k0 + LAG :] = xk
