@@ -179,9 +179,7 @@ class SurfaceCanvas:
             self._mapped[key] = mapped
         px = self._pixels()
         try:
-            self._raster.fill_strips(
-                px, self.width, origin, normal, np.asarray(edges, dtype=float), mapped
-            )
+            self._raster.fill_strips(px, self.width, origin, normal, edges, mapped)
         finally:
             del px  # unlocks the surface
 

@@ -18,6 +18,7 @@ import msgpack
 import pytest
 import zmq
 import zmq.auth
+from motion_setup import BRIDGE_YAML, free_port
 
 from app.cli import main as cli_main
 from app.config import load_config
@@ -31,28 +32,6 @@ ROOT = Path(__file__).resolve().parents[2]
 SIM = Path(__file__).with_name("motion_sim_proc.py")
 PY = sys.executable
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
-
-# Faster lateral limits than the defaults keep the tests short (engaging from neutral to the
-# run's start at -3.66 m takes ~2 s instead of ~5 s); the tests read the limits from the log.
-# A longer stale gap and age limit than the defaults (100 ms, 50 ms, tested exactly with the
-# simulated clock in test_bridge_core.py) keep a loaded CI machine's scheduling hiccups from
-# fading a stream the test means to keep.
-BRIDGE_YAML = """\
-bridge:
-  stale_ms: 300.0
-  max_age_ms: 250.0
-  engage_velocity_fraction: 1.0
-  lateral: {position: 4.5, velocity: 3.0, acceleration: 4.0}
-  monitor:
-    lateral: {position: 4.65, velocity: 3.5, acceleration: 5.0, following_error: 0.3}
-"""
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
 
 class Bridge:
     """A ``lrsim bridge`` subprocess with its log, endpoint and control socket."""
@@ -528,15 +507,19 @@ def test_fault_latches_until_the_operator_resets_at_neutral(tmp_path: Path) -> N
     assert "operator reset: reset: PARKED" in b.stderr()
 
 
-def test_sigint_while_parked_exits_0_at_once(tmp_path: Path) -> None:
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGHUP])
+def test_sigint_or_sighup_while_parked_exits_0_at_once(tmp_path: Path, sig) -> None:
+    """Ctrl-C, or a hangup (terminal closed, ssh dropped), asks for the fade; it does not
+    kill the bridge."""
     b = Bridge(tmp_path, "--platform", "null")
     try:
-        b.proc.send_signal(signal.SIGINT)
+        b.proc.send_signal(sig)
         assert b.proc.wait(10) == 0
     finally:
         b.close()
     head, ticks, foot = b.read_log()
-    assert foot["state"] == "PARKED" and all(r["roll"] == 0.0 for r in ticks)
+    assert foot is not None and foot["state"] == "PARKED"
+    assert all(r["roll"] == 0.0 for r in ticks)
     assert "stop requested" in b.stderr()
 
 
@@ -579,19 +562,6 @@ def test_a_dead_stderr_never_stops_the_fade(tmp_path: Path) -> None:
     states = runs_of([r["state"] for r in lines if r["kind"] == "tick"])
     assert "ENGAGING" in states and states[-1] == "PARKED"
     assert lines[-1]["kind"] == "footer" and lines[-1]["state"] == "PARKED"
-
-
-def test_sighup_fades_like_sigterm(tmp_path: Path) -> None:
-    """A hangup (terminal closed, ssh dropped) asks for the fade; it does not kill the bridge."""
-    b = Bridge(tmp_path, "--platform", "null")
-    try:
-        b.proc.send_signal(signal.SIGHUP)
-        assert b.proc.wait(10) == 0
-    finally:
-        b.close()
-    head, ticks, foot = b.read_log()
-    assert foot is not None and foot["state"] == "PARKED"
-    assert "stop requested" in b.stderr()
 
 
 def _in_process_cfg(**over):

@@ -4,7 +4,6 @@ roll rate."""
 
 from __future__ import annotations
 
-import socket
 import threading
 import time
 
@@ -12,6 +11,7 @@ import msgpack
 import numpy as np
 import pytest
 import zmq
+from motion_setup import free_port
 
 from app.clock import SimClock
 from app.loop import run
@@ -21,12 +21,6 @@ from pilot_models.batch import simulate
 from pilot_models.model_pilot import ModelPilot
 from plant import channels as ch
 from plant.task import disturbance
-
-
-def free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def test_disturbance_rate_is_the_derivative_of_the_disturbance(cfg) -> None:

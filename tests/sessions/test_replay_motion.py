@@ -8,13 +8,13 @@ from __future__ import annotations
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
 from pathlib import Path
 
 import zmq
+from motion_setup import BRIDGE_YAML, free_port
 
 from app.cli import main as cli
 from app.clock import SimClock
@@ -24,26 +24,6 @@ from sessions.recorder import Recorder
 from sessions.runfile import read_run
 
 ROOT = Path(__file__).resolve().parents[2]
-
-# Faster lateral limits than the defaults (as in tests/io_devices/test_bridge_process.py):
-# engaging from neutral to the run's start at -3.66 m takes ~2 s instead of ~5 s, and a
-# roomier stale gap keeps a busy machine's hiccups from fading the stream.
-BRIDGE_YAML = """\
-bridge:
-  stale_ms: 300.0
-  max_age_ms: 250.0
-  engage_velocity_fraction: 1.0
-  lateral: {position: 4.5, velocity: 3.0, acceleration: 4.0}
-  monitor:
-    lateral: {position: 4.65, velocity: 3.5, acceleration: 5.0, following_error: 0.3}
-"""
-
-
-def _port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
 
 def _status(ctx: zmq.Context, control: str, timeout_s: float = 0.5) -> dict | None:
     req = ctx.socket(zmq.REQ)
@@ -76,7 +56,7 @@ def test_replay_restreams_the_recorded_cues_into_a_real_bridge(tmp_path, cfg, ca
     phi, y = data.channels["phi"], data.channels["y"]
     half_d = data.config.target.distance_m / 2
 
-    port, cport = _port(), _port()
+    port, cport = free_port(), free_port()
     endpoint, control = f"tcp://127.0.0.1:{port}", f"tcp://127.0.0.1:{cport}"
     log = tmp_path / "bridge.jsonl"
     (tmp_path / "bridge.yaml").write_text(BRIDGE_YAML)
