@@ -19,10 +19,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from app.config import Config
-from app.loop import Outcome, RunAborted, RunInfo, SinkBase
 from io_devices.sdl import PUMP, EventPump, init_pygame
 from plant import channels as ch
+from plant.protocols import Outcome, RunAborted, RunInfo, SinkBase
 
 #: Observers of the still screens a session asks on (trigger, score, paused, plateau, ...):
 #: called with (screen, info) once the screen is on the window, before any key is read.
@@ -42,7 +41,7 @@ class Window:
     """The pygame window (size, fullscreen and display index from the config's ``display``).
     A session opens it once and flies many runs in it."""
 
-    def __init__(self, cfg: Config, title: str = "lrsim") -> None:
+    def __init__(self, cfg, title: str = "lrsim") -> None:
         pygame = init_pygame()
         self.pygame = pygame
         d = cfg.display
@@ -155,7 +154,7 @@ class DisplaySink(SinkBase):
         self,
         window: Window,
         scene,
-        cfg: Config,
+        cfg,
         *,
         screenshots: str | None = None,
         screenshot_times: tuple[float, ...] = (),
@@ -185,7 +184,18 @@ class DisplaySink(SinkBase):
         self._abort_reason: str | None = None
         self._pygame = self.window.pygame
         self._stop_asked = False
+        self._warm_up()
         self.pump.add(self._listen)
+
+    def _warm_up(self) -> None:
+        """Draw the countdown digits and one scene frame before the clock starts (off screen:
+        nothing is flipped), so loading fonts and caches does not make the first ticks late."""
+        from scenes import overlay
+        from scenes.state import SceneState
+
+        for n in range(1, 6):
+            overlay.draw_countdown(self.window.canvas, n)
+        self.scene.draw(self.window.canvas, SceneState.from_frame(np.zeros(ch.N_CHANNELS), 5))
 
     def _listen(self, events: list) -> None:
         """Every pump's events, not only this sink's own: notes an operator's stop."""
@@ -263,3 +273,52 @@ class DisplaySink(SinkBase):
             self.window.show(
                 lambda c: overlay.draw_message(c, outcome.reason, detail), secs, self.pump
             )
+
+
+class EveryNth:
+    """Passes every ``n``-th frame to a per-tick sink (the display), plus the screenshot
+    ticks and the last tick; all else goes through. At ``--speed X`` the loop runs X times
+    100 ticks a second: drawing each would cap the replay at the render rate, so the window
+    is drawn at about 100 frames a second instead, whatever the speed."""
+
+    def __init__(self, sink, n: int, keep_times: tuple[float, ...] = ()) -> None:
+        self.sink = sink
+        self.n = max(1, int(n))
+        self.keep_times = tuple(keep_times)
+        self._keep: set[int] = set()
+        self._last = -1
+
+    def start(self, run) -> None:
+        self._keep = {run.timeline.tick_of(t) for t in self.keep_times}
+        self._last = run.timeline.n_ticks - 1
+        self.sink.start(run)
+
+    def on_event(self, k: int, name: str, data: dict) -> None:
+        self.sink.on_event(k, name, data)
+
+    def on_frame(self, k: int, frame) -> None:
+        if k % self.n == 0 or k in self._keep or k == self._last:
+            self.sink.on_frame(k, frame)
+
+    def on_block(self, k0: int, rows) -> None:  # never called: the loop skips unused hooks
+        pass
+
+    def stats(self) -> dict:
+        return {**self.sink.stats(), "replay_draw_every_tick": self.n}
+
+    def close(self, outcome) -> None:
+        self.sink.close(outcome)
+
+
+def time_bar(data, cfg, speed: float = 1.0):
+    """The time bar of this recording: the planned length, the onsets and the measurement
+    start of its timeline, and where the file ends if it is torn."""
+    from plant.timeline import Timeline
+    from scenes.timebar import TimeBar
+    from sessions.replay import replay_duration_s
+
+    tl = Timeline.from_config(cfg, replay_duration_s(data))
+    return TimeBar(
+        tl.duration_s, tl.onsets_s, tl.measurement_start_s,
+        recorded_s=data.n_ticks / data.rate_hz, speed=speed,
+    )

@@ -1,12 +1,12 @@
-"""Errors that the command line reports in one or two lines with exit status 2."""
+"""Errors that the command line reports in one or two lines with exit status 2.
+
+They are defined in ``plant.errors`` (every layer raises them); this module names them for
+the application."""
 
 from __future__ import annotations
 
-from app.config import ConfigError
+from plant.errors import ConfigError, UsageError, UserError
 
+USER_ERRORS = (UserError,)
 
-class UsageError(Exception):
-    """Bad input from the user (a file, a value, a missing device), already worded."""
-
-
-USER_ERRORS = (ConfigError, UsageError)
+__all__ = ["ConfigError", "USER_ERRORS", "UsageError", "UserError"]

@@ -2,8 +2,8 @@
 
 The session's decisions (which run is next, its kind and condition, the plateau rule, resume
 after a crash) are ``sessions.session.SessionRunner``'s; this module is the lab side: the
-trigger screen before each run, the run itself (``fly_run``, recorded into the session
-folder, optionally streamed to the motion bridge), the score screen after it, the
+trigger screen before each run, the run itself (``app.runs.fly`` in the session's rig:
+its window and motion stream; recorded into the session folder), the score screen after it, the
 experimenter's keys, one line per run on the terminal and the learning-curve PNG in the
 session folder, rewritten after every run.
 
@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 from pathlib import Path
 
 from app.config import Config
@@ -30,17 +29,15 @@ class Session:
     """One sitting: the runner, the window, the motion stream and the experimenter's keys."""
 
     def __init__(self, args: argparse.Namespace, cfg: Config) -> None:
+        from app.runs import Rig
         from sessions.session import SessionRunner, check_subject, load_protocol
 
         self.args = args
         self.cfg = cfg
-        from app.commands.run import open_motion
-
-        protocol = load_protocol(args.protocol) if args.protocol else None
+        protocol = load_protocol(args.protocol, cfg) if args.protocol else None
         check_subject(args.subject)
-        self.window = None
         # Before the runner writes anything: a bad endpoint must not leave an empty session.
-        self.motion = open_motion(args, cfg)
+        self.rig = Rig.open(cfg, window=False, motion=args.motion)
         try:
             self.runner = SessionRunner(
                 args.data or "data",
@@ -51,9 +48,12 @@ class Session:
                 config=cfg,
             )
         except BaseException:
-            if self.motion is not None:
-                self.motion.shutdown()
+            self.rig.close()
             raise
+
+    @property
+    def window(self):
+        return self.rig.window
 
     # ------------------------------------------------------------------ screens & keys
     def _keys(self, **extra: str) -> dict[int, str]:
@@ -125,6 +125,7 @@ class Session:
     def write_curve(self) -> Path | None:
         """Rewrite the learning curve PNG of the session folder (atomically: a viewer that
         reloads it never sees half a file)."""
+        from sessions.files import atomic_output
         from sessions.summary import plot_learning_curve, session_rows
 
         r = self.runner
@@ -133,46 +134,36 @@ class Session:
         except UsageError:
             return None
         out = r.dir / CURVE_PNG
-        tmp = r.dir / f".{CURVE_PNG[:-4]}.tmp{os.getpid()}.png"
-        plot_learning_curve(rows, tmp, title=f"sub-{r.subject} ses-{r.session:02d}")
-        os.replace(tmp, out)
+        with atomic_output(out) as tmp:
+            plot_learning_curve(rows, tmp, title=f"sub-{r.subject} ses-{r.session:02d}")
         return out
 
     # ------------------------------------------------------------------ one run
-    def make_source(self, plan):
-        from app.commands.run import make_source
+    def spec(self, plan):
+        """The run of ``plan`` as the run builder's description: the lab's wall clock and
+        window, the condition's input, recorded into the session folder."""
+        from app.runs import RunSpec
 
         c = plan.condition
-        return make_source(
-            plan.config,
-            c.input,
-            pilot=c.pilot if c.input == "model" else None,
-            joystick=self.args.joystick,
-            axis=self.args.axis,
-            invert=self.args.invert,
+        return RunSpec(
+            plan.config, input=c.input, pilot=c.pilot if c.input == "model" else None,
+            joystick=self.args.joystick, axis=self.args.axis, invert=self.args.invert,
+            seed=plan.seed, realtime=True, rt_priority=self.args.rt_priority, window=True,
+            show_score=False, record=str(plan.path),
+            meta={**plan.meta, "input": c.input, "pilot": c.pilot if c.input == "model" else None},
+            motion="" if self.rig.motion is not None else None,
         )
 
     def fly(self, source, expected: int):
         """The ``fly(plan, path)`` for ``SessionRunner.fly_next``: the lab run, recorded."""
-        from app.clock import WallClock
-        from app.commands.run import fly_run
-        from sessions.recorder import Recorder
+        from app.runs import fly
 
-        def fly(plan, path):
+        def fly_plan(plan, path):
             if plan.number != expected:  # the runner's plan changed under us: never guess
                 raise RuntimeError(f"planned run {expected}, runner gave {plan.number}")
-            c = plan.condition
-            meta = {**plan.meta, "input": c.input,
-                    "pilot": c.pilot if c.input == "model" else None}
-            rec = Recorder(path, meta)
-            pc = plan.config
-            clock = WallClock(pc.timing.rate_hz, capacity=pc.timing.ticks(),
-                              realtime_priority=self.args.rt_priority)
-            return fly_run(pc, source, self.window, sinks=[rec], seed=plan.seed,
-                           show_score=False, clock=clock,
-                           before_display=[self.motion] if self.motion is not None else [])
+            return fly(self.spec(plan), self.rig, source=source)
 
-        return fly
+        return fly_plan
 
     def repeat(self) -> None:
         last = self.runner.repeat_last()
@@ -184,7 +175,7 @@ class Session:
 
     # ------------------------------------------------------------------ the session
     def run(self) -> int:
-        from app.commands.run import open_window
+        from app.runs import open_window
         from scenes import overlay
 
         r = self.runner
@@ -198,13 +189,11 @@ class Session:
             if r.next_plan() is None:
                 print(f"  this session is {r.status}; nothing to fly", flush=True)
                 return 0
-            self.window = open_window(self.cfg, f"lrsim sub-{r.subject} ses-{r.session:02d}")
+            self.rig.window = open_window(
+                self.cfg, f"lrsim sub-{r.subject} ses-{r.session:02d}")
             ended = self._loop(overlay)
         finally:
-            if self.window is not None:
-                self.window.close()
-            if self.motion is not None:
-                self.motion.shutdown()
+            self.rig.close()
         n = len(r.runs)
         if self.args.json:
             from app.commands.common import print_json
@@ -220,6 +209,8 @@ class Session:
         return 0
 
     def _loop(self, overlay) -> str:
+        from app.runs import make_source
+
         r = self.runner
         secs = self.cfg.display.score_seconds
         print(f"{'run':>4}  {'kind':<11} {'RMS(e_y)':>10} {'max|e_y|':>10}  outcome", flush=True)
@@ -266,7 +257,7 @@ class Session:
                 self.repeat()
                 continue
             try:
-                source = self.make_source(plan)
+                source = make_source(self.spec(plan))
             except UsageError as exc:  # no joystick (unplugged): say so, wait, try again
                 print(f"  cannot start run {plan.number}: {exc}", flush=True)
                 ans = self.ask(

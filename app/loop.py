@@ -17,157 +17,51 @@ per-tick sinks): a 60 s run takes a few milliseconds here (``lrsim bench core``)
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
-from app.config import Config
-from app.timeline import Timeline
 from plant import channels as ch
 from plant.helicopter import Plant, tick_rows_impl
-
-
-class RunAborted(Exception):
-    """Raised by a source or sink to end the run early; ``reason`` goes into the record."""
-
-    def __init__(self, reason: str) -> None:
-        super().__init__(reason)
-        self.reason = reason
-
-
-class Source(Protocol):
-    """Anything that moves the stick: joystick, keyboard, mouse, model pilot, replay."""
-
-    kind: str
-    channels: tuple[str, ...]  # frame channels the source fills itself (e.g. "remnant")
-
-    def reset(self, seed: int) -> None: ...
-
-    def read(self, frame: np.ndarray) -> float:
-        """The stick deflection (rad) at this tick, given the frame of state at t_k."""
-        ...
-
-    def close(self) -> None: ...
-
-    def describe(self) -> dict: ...
-
-
-class Sink(Protocol):
-    """Listens to frames: recorder, motion publisher, scene, score keeper.
-
-    ``on_frame`` gets a buffer that the loop reuses two ticks later: copy what you keep.
-    """
-
-    def start(self, run: RunInfo) -> None: ...
-
-    def on_event(self, k: int, name: str, data: dict) -> None: ...
-
-    def on_frame(self, k: int, frame: np.ndarray) -> None: ...
-
-    def on_block(self, k0: int, rows: np.ndarray) -> None:
-        """Frames k0 .. k0+len(rows)-1 as rows (``plant.channels`` columns); the array is
-        reused for the next block: copy what you keep. The last block of a run may be short
-        and always comes before ``close``."""
-        ...
-
-    def stats(self) -> dict:
-        """Numbers this sink measured (render times, send counts), merged into the run's
-        timing record before any sink is closed."""
-        ...
-
-    def close(self, outcome: Outcome) -> None: ...
-
-
-class Clock(Protocol):
-    realtime: bool
-    speed: float  # run seconds per wall second (a replay at --speed X)
-
-    def start(self) -> None: ...
-
-    def wait(self, k: int) -> float:
-        """Block until tick k is due; return its start time (s since start)."""
-        ...
-
-    def stats(self) -> dict: ...
-
-
-@dataclass
-class RunInfo:
-    """What a run is, for the sinks (a recorder's header, a scene's title)."""
-
-    config: Config
-    timeline: Timeline
-    seed: int
-    source: dict
-    channels: tuple[str, ...]
-    meta: dict = field(default_factory=dict)
-
-
-@dataclass
-class Outcome:
-    ticks: int
-    complete: bool
-    reason: str
-    metrics: dict[str, float]
-    timing: dict[str, Any]
-
-
-class SinkBase:
-    """Convenience base: every hook does nothing (and hooks left alone are never called)."""
-
-    def start(self, run: RunInfo) -> None:
-        pass
-
-    def on_event(self, k: int, name: str, data: dict) -> None:
-        pass
-
-    def on_frame(self, k: int, frame: np.ndarray) -> None:
-        pass
-
-    def on_block(self, k0: int, rows: np.ndarray) -> None:
-        pass
-
-    def stats(self) -> dict:
-        return {}
-
-    def close(self, outcome: Outcome) -> None:
-        pass
+from plant.measures import WindowMeasures
+from plant.protocols import (  # noqa: F401 - the protocols, re-exported for the app
+    Clock,
+    Outcome,
+    RunAborted,
+    RunInfo,
+    Sink,
+    SinkBase,
+    Source,
+)
+from plant.timeline import Timeline
 
 
 class ScoreKeeper(SinkBase):
     """RMS(e_y) and max|e_y| over the measurement window (SPEC §8), from the frame blocks."""
 
     def __init__(self) -> None:
-        self.k0 = 0
-        self.n = 0
-        self.sum_sq = 0.0
-        self.max_abs = 0.0
+        self.measures = WindowMeasures(0)
 
     def start(self, run: RunInfo) -> None:
-        self.k0 = run.timeline.measurement_start_tick
-        self.n = 0
-        self.sum_sq = 0.0
-        self.max_abs = 0.0
+        self.measures = WindowMeasures(run.timeline.measurement_start_tick)
 
     def on_block(self, k0: int, rows: np.ndarray) -> None:
-        skip = self.k0 - k0
-        if skip >= len(rows):
-            return
-        e = rows[max(0, skip) :, ch.E_Y]
-        self.sum_sq += float(np.dot(e, e))
-        self.n += len(e)
-        m = float(np.max(np.abs(e)))
-        if m > self.max_abs:
-            self.max_abs = m
+        self.measures.add(k0, rows[:, ch.E_Y])
 
     def metrics(self) -> dict[str, float]:
-        rms = (self.sum_sq / self.n) ** 0.5 if self.n else float("nan")
-        return {
-            "rms_ey_m": float(rms),
-            "max_ey_m": float(self.max_abs) if self.n else float("nan"),
-            "samples": self.n,
-        }
+        return self.measures.result()
+
+
+def warm_up(plant: Plant, source: Source, rows: np.ndarray) -> None:
+    """Load every compiled kernel (numba's on-disk cache) before the clock starts, on scratch
+    frames, so that tick 0 of a real-time run is not late by a second: the tick, and the
+    source's own kernels if it has any (``warm_up``; the loop resets the source afterwards).
+    Sinks warm themselves in ``start`` (the display draws its fonts and scene there)."""
+    cur = plant.initial_frame()
+    tick_rows_impl(0, cur.copy(), np.zeros_like(cur), 0.0, plant.params, rows.copy())
+    warm = getattr(source, "warm_up", None)
+    if warm is not None:
+        warm(cur.copy())
 
 
 def _overrides(sink: object, hook: str) -> bool:
@@ -206,7 +100,7 @@ def _deliver(listeners: list, k0: int, rows: np.ndarray) -> None:
 
 
 def run(
-    config: Config,
+    config: Any,
     clock: Clock,
     source: Source,
     sinks: list[Sink],
@@ -222,6 +116,9 @@ def run(
     plant = plant or Plant.from_config(config)
     score = ScoreKeeper()
     all_sinks: list[Sink] = [score, *sinks]
+    b = max(1, int(round(config.timing.block_s * timeline.rate_hz)))
+    rows = np.zeros((b, ch.N_CHANNELS))
+    warm_up(plant, source, rows)
     source.reset(seed)
     chans = ch.BASE_CHANNELS + tuple(c for c in source.channels if c not in ch.BASE_CHANNELS)
     info = RunInfo(config, timeline, seed, source.describe(), chans, dict(meta or {}))
@@ -244,16 +141,11 @@ def run(
     n = timeline.n_ticks
     cur = plant.initial_frame()
     nxt = np.zeros_like(cur)
-    b = max(1, int(round(config.timing.block_s * timeline.rate_hz)))
-    rows = np.zeros((b, ch.N_CHANNELS))
     kernel = tick_rows_impl
     params = plant.params
     read = source.read
     on_frame = [s.on_frame for s in all_sinks if _overrides(s, "on_frame")]
     on_block = [s.on_block for s in all_sinks if _overrides(s, "on_block")]
-    # load the compiled tick (numba's on-disk cache) before the clock starts, on scratch
-    # frames, so that tick 0 of a real-time run is not late by a second
-    kernel(0, cur.copy(), nxt.copy(), 0.0, params, rows.copy())
     # late means late on the wall: the clock speaks run seconds, so scale by its speed
     late_limit = late_threshold_s * clock.speed if clock.realtime else float("inf")
     dt = timeline.dt
@@ -313,7 +205,7 @@ def run(
         except BaseException as exc:  # noqa: BLE001 - the closes below must still happen
             if pending is None:
                 pending = exc
-    outcome = Outcome(done, complete, reason, score.metrics(), timing)
+    outcome = Outcome(done, complete, reason, score.metrics(), timing, dict(info.source))
     try:
         source.close()
     finally:

@@ -27,11 +27,11 @@ import traceback
 from pathlib import Path
 from typing import IO, Any
 
-from app.errors import UsageError
 from io_devices.bridge_core import AXES, BridgeCore, CoreSettings, TickOut
 from io_devices.bridge_rescue import LastResortFade
 from io_devices.motion_protocol import Envelope, Rejected, StreamValidator
 from io_devices.platforms import DATAGRAM, make_platform
+from plant.errors import UsageError
 
 SERVER = "server"
 
@@ -213,7 +213,7 @@ class BridgeProcess:
 
     # --- the loop
     def header(self) -> dict[str, Any]:
-        from app.config import to_dict
+        import dataclasses
 
         b = self.b
         return {
@@ -225,9 +225,9 @@ class BridgeProcess:
             "platform": b.platform,
             "curve": self.curve,
             "limits": limits_dict(b),
-            "monitor": to_dict(b.monitor),
-            "envelope": to_dict(b.envelope),
-            "bridge": to_dict(b),
+            "monitor": dataclasses.asdict(b.monitor),
+            "envelope": dataclasses.asdict(b.envelope),
+            "bridge": dataclasses.asdict(b),
             "datagram": {"format": DATAGRAM.format, "bytes": DATAGRAM.size},
             "started_unix": time.time(),
         }

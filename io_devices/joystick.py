@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from app.config import Config
-from app.errors import UsageError
-from app.loop import RunAborted
+from io_devices.config import DeviceConfig
 from io_devices.sdl import PUMP, EventPump, init_pygame
+from plant.errors import UsageError
+from plant.protocols import RunAborted
 from plant.stick import StickMapping
 
 
@@ -44,7 +44,7 @@ class JoystickSource:
 
     def __init__(
         self,
-        cfg: Config,
+        cfg: DeviceConfig,
         index: int | None = None,
         axis: int | None = None,
         invert: bool | None = None,

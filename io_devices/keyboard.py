@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from app.config import Config
+from io_devices.config import DeviceConfig
 from io_devices.sdl import PUMP, EventPump, init_pygame
 from plant.stick import StickMapping
 
@@ -33,7 +33,9 @@ class KeyboardSource:
     kind = "keyboard"
     channels: tuple[str, ...] = ()
 
-    def __init__(self, cfg: Config, invert: bool | None = None, pump: EventPump = PUMP) -> None:
+    def __init__(
+        self, cfg: DeviceConfig, invert: bool | None = None, pump: EventPump = PUMP
+    ) -> None:
         self.mapping = StickMapping.from_config(cfg)
         self.rate = cfg.input.keyboard_rate_per_s
         self.step = self.rate * cfg.timing.dt
@@ -107,7 +109,7 @@ class MouseSource:
 
     def __init__(
         self,
-        cfg: Config,
+        cfg: DeviceConfig,
         width: int | None = None,
         invert: bool | None = None,
         pump: EventPump = PUMP,

@@ -9,7 +9,6 @@ messages from seq gaps) and LINGER 0 for the tick messages.
 
 from __future__ import annotations
 
-import math
 import time
 from pathlib import Path
 from typing import Any
@@ -17,38 +16,20 @@ from typing import Any
 import msgpack
 import numpy as np
 
-from app.config import Config
-from app.errors import UsageError
-from app.loop import Outcome, RunInfo, SinkBase
+from io_devices.config import DeviceConfig
 from plant import channels as ch
+from plant.errors import UsageError
+from plant.helicopter import Rates
+from plant.protocols import Outcome, RunInfo, SinkBase
 
 
-def disturbance_rate_terms(cfg: Config) -> tuple[tuple[float, float, float], ...]:
-    """(a*omega, omega, phase) of each sine of f_dphi (Eq. 21), for ``disturbance_rate``."""
-    d = cfg.disturbance
-    out = []
-    for n, amp, ph in zip(d.harmonics, d.amplitudes, d.phases_rad):
-        w = 2.0 * math.pi * n / d.period_s
-        a = math.radians(d.gain * amp)
-        out.append((a * w, w, ph))
-    return tuple(out)
-
-
-def disturbance_rate(t: float, terms: tuple[tuple[float, float, float], ...]) -> float:
-    """d f_dphi / dt at t (rad/s): sum a w cos(w t + p), analytic."""
-    s = 0.0
-    for aw, w, ph in terms:
-        s += aw * math.cos(w * t + ph)
-    return s
-
-
-def cue(frame: np.ndarray, cfg: Config, terms) -> dict[str, float]:
+def cue(frame: np.ndarray, cfg: DeviceConfig, rates: Rates) -> dict[str, float]:
     """The motion cues of one frame: roll = gain phi, lateral = gain (y - centre), and rates.
 
     phi' = phi_u' + f_dphi' = K_c_phi u + f_dphi'(t), with u the input applied at t_k; the
     lateral rates come straight from the frame (y_dot, y_ddot = K_c_y phi)."""
     m = cfg.motion
-    phi_rate = cfg.helicopter.K_c_phi * frame[ch.U] + disturbance_rate(frame[ch.T], terms)
+    phi_rate = rates.phi_rate(frame)
     return {
         "roll": m.roll_gain * float(frame[ch.PHI]),
         "lateral": m.lateral_gain * (float(frame[ch.Y]) - m.lateral_center_m),
@@ -82,13 +63,15 @@ class MotionPublisher(SinkBase):
     from ``cfg.motion`` (curve_secret_key, curve_server_key).
     """
 
-    def __init__(self, endpoint: str | None, cfg: Config, *, persistent: bool = False) -> None:
+    def __init__(
+        self, endpoint: str | None, cfg: DeviceConfig, *, persistent: bool = False
+    ) -> None:
         import zmq
 
         self.cfg = cfg
         self.persistent = persistent
         self.endpoint = endpoint or cfg.motion.endpoint
-        self._terms = disturbance_rate_terms(cfg)
+        self._rates = Rates(cfg)
         self._zmq = zmq
         self.seq = 0
         self.sent = 0
@@ -151,7 +134,7 @@ class MotionPublisher(SinkBase):
         return self._subscribed
 
     def on_frame(self, k: int, frame: np.ndarray) -> None:
-        self._last = cue(frame, self.cfg, self._terms)
+        self._last = cue(frame, self.cfg, self._rates)
         self._t = float(frame[ch.T])
         self._send("run")
 

@@ -12,9 +12,11 @@ from __future__ import annotations
 
 import socket
 import struct
-from typing import Protocol
+from collections.abc import Callable
+from typing import Any, Protocol
 
 from io_devices.bridge_core import STATE_CODE, TickOut
+from plant.registry import Registry
 
 #: UDP datagram, little-endian, 72 bytes:
 #: magic b"LRSB", version u16 (1), state u16 (0 PARKED 1 ENGAGING 2 TRACKING 3 FADING 4 FAULT),
@@ -143,10 +145,14 @@ class UdpPlatform:
         self.sock.close()
 
 
+#: The platform back-ends (``bridge.platform``, ``lrsim bridge --platform``): name ->
+#: factory(bridge config, dt). A new back-end is one class plus one line here.
+PLATFORMS: Registry[Callable[[Any, float], Platform]] = Registry("platform")
+PLATFORMS.register("sim", lambda b, dt: SimPlatform(dt, b.sim_omega, b.sim_zeta))
+PLATFORMS.register("udp", lambda b, dt: UdpPlatform(b.udp_host, b.udp_port))
+PLATFORMS.register("null", lambda b, dt: NullPlatform())
+
+
 def make_platform(b, dt: float) -> Platform:
     """The back-end named by ``cfg.bridge.platform``."""
-    if b.platform == "sim":
-        return SimPlatform(dt, b.sim_omega, b.sim_zeta)
-    if b.platform == "udp":
-        return UdpPlatform(b.udp_host, b.udp_port)
-    return NullPlatform()
+    return PLATFORMS.get(b.platform)(b, dt)

@@ -13,7 +13,7 @@ from collections import OrderedDict
 
 import numpy as np
 
-from app.config import Config
+from pilot_models.config import PilotConfig
 from pilot_models.model_pilot import (
     Q_REMNANT,
     NoiseStream,
@@ -24,6 +24,7 @@ from pilot_models.model_pilot import (
 from plant import channels as ch
 from plant.helicopter import disturbance_table, pack_plant, reset_impl, tick_core
 from plant.jit import njit
+from plant.measures import measurement_start_tick, window_measures
 
 _TABLES: OrderedDict[tuple[bytes, int], np.ndarray] = OrderedDict()
 _TABLES_MAX = 16
@@ -65,7 +66,7 @@ def disturbance_terms(p: np.ndarray, n: int, *, cache: bool = True) -> np.ndarra
 
 
 def simulate(
-    cfg: Config,
+    cfg: PilotConfig,
     model: str | None = None,
     *,
     remnant: bool | None = None,
@@ -85,8 +86,8 @@ def simulate(
     return simulate_kernel(p, q, w, disturbance_terms(p, n), n)
 
 
-def metrics(frames: np.ndarray, cfg: Config) -> dict[str, float]:
+def metrics(frames: np.ndarray, cfg: PilotConfig) -> dict[str, float]:
     """RMS(e_y) and max|e_y| over the measurement window of a batch run (SPEC §8)."""
-    k0 = min(len(frames), int(round(cfg.timing.measurement_start_s * cfg.timing.rate_hz)))
-    e = frames[k0:, ch.E_Y]
-    return {"rms_ey_m": float(np.sqrt(np.mean(e * e))), "max_ey_m": float(np.max(np.abs(e)))}
+    k0 = measurement_start_tick(cfg.timing.measurement_start_s, cfg.timing.rate_hz, len(frames))
+    m = window_measures(frames[:, ch.E_Y], k0)
+    return {"rms_ey_m": m["rms_ey_m"], "max_ey_m": m["max_ey_m"]}

@@ -16,8 +16,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from app.config import Config, ConfigError
+from pilot_models.config import PilotConfig
 from plant import channels as ch
+from plant.errors import ConfigError
 from plant.jit import njit
 from plant.lti import remnant_filter, second_order, zoh
 
@@ -45,7 +46,9 @@ def delay_ticks(tau_s: float, rate_hz: float, key: str) -> int:
     return k
 
 
-def pack_pilot(cfg: Config, model: str | None = None, remnant: bool | None = None) -> np.ndarray:
+def pack_pilot(
+    cfg: PilotConfig, model: str | None = None, remnant: bool | None = None
+) -> np.ndarray:
     """Every parameter of the pilot model as one float64 vector for the kernels."""
     pc = cfg.pilot
     name = pc.model if model is None else model
@@ -180,7 +183,7 @@ class ModelPilot:
     kind = "model"
     channels: tuple[str, ...] = ("remnant",)
 
-    def __init__(self, cfg: Config, model: str | None = None, remnant: bool | None = None):
+    def __init__(self, cfg: PilotConfig, model: str | None = None, remnant: bool | None = None):
         self.model = cfg.pilot.model if model is None else model
         self.params = pack_pilot(cfg, self.model, remnant)
         self.remnant = bool(self.params[_REM])
@@ -196,6 +199,11 @@ class ModelPilot:
     def read(self, frame: np.ndarray) -> float:
         w = self._noise.next() if self.remnant else 0.0
         return pilot_read_impl(frame, self._state, self.params, w)
+
+    def warm_up(self, frame: np.ndarray) -> None:
+        """Load the compiled pilot (numba's cache) before the clock starts, on a scratch
+        state and frame: it leaves no trace in the source."""
+        pilot_read_impl(frame.copy(), np.zeros_like(self._state), self.params, 0.0)
 
     def close(self) -> None:
         pass

@@ -19,8 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from app.config import Config, ConfigError
 from pilot_models.arx import ArxModel
+from pilot_models.config import PilotConfig
+from plant.errors import ConfigError
 
 MODELS = ("FB", "RFF", "LFF", "RLFF")
 
@@ -43,7 +44,7 @@ class PilotParameters:
     K_c_y: float = 9.81
 
     @classmethod
-    def from_config(cls, cfg: Config, model: str | None = None) -> PilotParameters:
+    def from_config(cls, cfg: PilotConfig, model: str | None = None) -> PilotParameters:
         """The parameters of set ``model`` (FB, RFF, LFF, RLFF or any name in pilot.sets)."""
         pc = cfg.pilot
         name = pc.model if model is None else model
@@ -96,7 +97,7 @@ def theory_parts(w: np.ndarray, p: PilotParameters) -> tuple[np.ndarray, np.ndar
     return y_ft, y_ey
 
 
-def theory_for(cfg: Config, w: np.ndarray, model: str) -> np.ndarray:
+def theory_for(cfg: PilotConfig, w: np.ndarray, model: str) -> np.ndarray:
     """Eq. 19 for a named parameter set of the config."""
     return theory_ft_ey(w, PilotParameters.from_config(cfg, model))
 

@@ -15,18 +15,25 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from app.config import Config
 from plant import channels as ch
+from plant.config import PlantConfig
 from plant.jit import njit
 from plant.stick import StickMapping
-from plant.task import disturbance_at, disturbance_step, pack_task, target_at
+from plant.task import (
+    disturbance_at,
+    disturbance_rate,
+    disturbance_rate_terms,
+    disturbance_step,
+    pack_task,
+    target_at,
+)
 
 # Packed plant vector: [0] dt [1] K_c_phi [2] K_c_y [3] stick max (rad) [4] stick gain,
 # then the packed task vector (plant.task.pack_task).
 _DT, _KCPHI, _KCY, _SMAX, _SGAIN, _TASK = 0, 1, 2, 3, 4, 5
 
 
-def pack_plant(cfg: Config, gain: float | None = None) -> np.ndarray:
+def pack_plant(cfg: PlantConfig, gain: float | None = None) -> np.ndarray:
     """Everything the tick kernel needs, as one float64 vector (``gain``: K_dphi override)."""
     head = [
         cfg.timing.dt,
@@ -151,7 +158,7 @@ class Plant:
     stick: StickMapping
 
     @classmethod
-    def from_config(cls, cfg: Config, gain: float | None = None) -> Plant:
+    def from_config(cls, cfg: PlantConfig, gain: float | None = None) -> Plant:
         p = pack_plant(cfg, gain)
         return cls(p, StickMapping.from_config(cfg))
 
@@ -162,3 +169,17 @@ class Plant:
 
     def tick(self, k: int, cur: np.ndarray, nxt: np.ndarray, stick: float) -> None:
         tick_impl(k, cur, nxt, stick, self.params)
+
+
+class Rates:
+    """The rates of a frame that the frame does not hold, from the plant's own equations:
+    phi' = phi_u' + f_dphi' = K_c_phi u + f_dphi'(t), with u the input applied at t_k (the
+    lateral rates are in the frame: y_dot, y_ddot = K_c_y phi). The motion stream's roll-rate
+    cue and a replay's re-streamed cue both come from here."""
+
+    def __init__(self, cfg: PlantConfig) -> None:
+        self.K_c_phi = cfg.helicopter.K_c_phi
+        self.terms = disturbance_rate_terms(cfg)
+
+    def phi_rate(self, frame: np.ndarray) -> float:
+        return self.K_c_phi * frame[ch.U] + disturbance_rate(frame[ch.T], self.terms)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from app.config import Config
+from plant.config import PlantConfig
 
 
 @dataclass(frozen=True)
@@ -20,7 +20,7 @@ class StickMapping:
     gain: float
 
     @classmethod
-    def from_config(cls, cfg: Config) -> StickMapping:
+    def from_config(cls, cfg: PlantConfig) -> StickMapping:
         return cls(cfg.stick.max_deflection_rad, cfg.stick.gain)
 
     @property

@@ -12,7 +12,8 @@ import math
 
 import numpy as np
 
-from app.config import Config, ConfigError
+from plant.config import PlantConfig
+from plant.errors import ConfigError
 from plant.jit import njit
 
 # Packed task vector layout (float64):
@@ -26,7 +27,7 @@ _W, _A, _P, _CH, _SH, _C2H, _S2H, _C1, _C2, _C3, _N, _CP, _SP = range(13)
 _PER_SINE = 13
 
 
-def pack_task(cfg: Config, gain: float | None = None) -> np.ndarray:
+def pack_task(cfg: PlantConfig, gain: float | None = None) -> np.ndarray:
     """The target and disturbance of ``cfg`` as one float64 vector for the kernels.
 
     ``gain`` overrides the disturbance gain K_dphi (deg) without rebuilding the config.
@@ -201,13 +202,32 @@ def _disturbance_vec(t: np.ndarray, q: np.ndarray) -> np.ndarray:
     return out
 
 
-def target(t: np.ndarray | float, cfg: Config) -> np.ndarray:
+def target(t: np.ndarray | float, cfg: PlantConfig) -> np.ndarray:
     """f_t, f_t', f_t'', f_t''' at times t: an array of shape (4, *t.shape)."""
     ta = np.asarray(t, dtype=np.float64)
     return _target_vec(ta.ravel(), pack_task(cfg)).reshape((4,) + ta.shape)
 
 
-def disturbance(t: np.ndarray | float, cfg: Config, gain: float | None = None) -> np.ndarray:
+def disturbance(t: np.ndarray | float, cfg: PlantConfig, gain: float | None = None) -> np.ndarray:
     """f_dphi(t) in rad, same shape as t."""
     ta = np.asarray(t, dtype=np.float64)
     return _disturbance_vec(ta.ravel(), pack_task(cfg, gain)).reshape(ta.shape)
+
+
+def disturbance_rate_terms(cfg: PlantConfig) -> tuple[tuple[float, float, float], ...]:
+    """(a*omega, omega, phase) of each sine of f_dphi (Eq. 21), for ``disturbance_rate``."""
+    d = cfg.disturbance
+    out = []
+    for n, amp, ph in zip(d.harmonics, d.amplitudes, d.phases_rad):
+        w = 2.0 * math.pi * n / d.period_s
+        a = math.radians(d.gain * amp)
+        out.append((a * w, w, ph))
+    return tuple(out)
+
+
+def disturbance_rate(t: float, terms: tuple[tuple[float, float, float], ...]) -> float:
+    """d f_dphi / dt at t (rad/s): sum a w cos(w t + p), analytic."""
+    s = 0.0
+    for aw, w, ph in terms:
+        s += aw * math.cos(w * t + ph)
+    return s

@@ -16,9 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from app.config import Config
 from scenes import overlay
 from scenes.canvas import Canvas
+from scenes.config import SceneConfig
 from scenes.state import SceneState
 
 FT = 0.3048
@@ -158,7 +158,7 @@ class OutsideScene:
         self._hill_reach = cam.lateral_reach(self.HILL_DEPTH_M)
 
     @classmethod
-    def from_config(cls, cfg: Config, width: int | None = None, height: int | None = None):
+    def from_config(cls, cfg: SceneConfig, width: int | None = None, height: int | None = None):
         d = cfg.display
         cam = Camera(
             width or d.width,

@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import math
 
-from app.config import Config
 from scenes import overlay
 from scenes.canvas import Canvas
+from scenes.config import SceneConfig
 from scenes.outside import Course
 from scenes.state import SceneState
 
@@ -44,7 +44,7 @@ class SchematicScene:
         self.sym = height / 60.0  # px per symbol unit: the symbol is drawn large, not to scale
 
     @classmethod
-    def from_config(cls, cfg: Config, width: int | None = None, height: int | None = None):
+    def from_config(cls, cfg: SceneConfig, width: int | None = None, height: int | None = None):
         return cls(
             width or cfg.display.width,
             height or cfg.display.height,

@@ -9,15 +9,21 @@ from __future__ import annotations
 
 import io
 import json
-import os
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np
+from plant.errors import UsageError
+from plant.registry import Registry
+from sessions.files import atomic_output
 
-from app.errors import UsageError
-from sessions.runfile import RunData
+if TYPE_CHECKING:
+    from sessions.runfile import RunData
 
-FORMATS = ("csv", "mat", "npz")
+# numpy and scipy are imported inside the writers: the command line reads FORMATS to list
+# its choices and must answer --help fast.
+
 
 
 def metadata(data: RunData) -> dict:
@@ -58,6 +64,8 @@ def to_csv(data: RunData, f: io.TextIOBase) -> None:
     f.write("# units: " + ",".join(data.units.get(n, "") for n in names) + "\n")
     f.write(",".join(names) + "\n")
     if data.n_ticks:
+        import numpy as np
+
         arr = np.column_stack([data.channels[n] for n in names])
         np.savetxt(f, arr, fmt="%.17g", delimiter=",")  # 17 digits: float64 round-trips
 
@@ -76,6 +84,7 @@ def _mat_safe(obj):
 
 
 def to_mat(data: RunData, f) -> None:
+    import numpy as np
     import scipy.io
 
     meta = metadata(data)
@@ -100,6 +109,8 @@ def to_mat(data: RunData, f) -> None:
 
 
 def to_npz(data: RunData, f) -> None:
+    import numpy as np
+
     arrays = {name: np.asarray(arr) for name, arr in data.channels.items()}
     arrays["metadata"] = np.array(_json(metadata(data)))
     np.savez_compressed(f, **arrays)
@@ -109,25 +120,46 @@ def export(data: RunData, fmt: str, out: str | Path, *, force: bool = False) -> 
     """Write ``data`` as ``fmt`` to ``out``: to a temporary file next to it, then renamed,
     so a failed export never leaves half a file (and never overwrites without ``force``)."""
     if fmt not in FORMATS:
-        raise UsageError(f"--to {fmt}: must be one of {', '.join(FORMATS)}")
+        raise UsageError(f"--to {fmt}: must be one of {', '.join(FORMATS.names())}")
     out = Path(out)
     if out.exists() and not force:
         raise UsageError(f"{out}: already exists (use --force to overwrite)")
     if out.is_dir():
         raise UsageError(f"{out}: is a directory")
     out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
+    write = FORMATS.get(fmt).write
     try:
-        if fmt == "csv":
-            with open(tmp, "w", encoding="utf-8", newline="\n") as f:
-                to_csv(data, f)
-        else:
-            with open(tmp, "wb") as f:
-                (to_mat if fmt == "mat" else to_npz)(data, f)
-        if not force and out.exists():
-            raise UsageError(f"{out}: already exists (use --force to overwrite)")
-        os.replace(tmp, out)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+        with atomic_output(out, replace=force) as tmp:
+            write(data, tmp)
+    except FileExistsError:
+        raise UsageError(f"{out}: already exists (use --force to overwrite)") from None
     return out
+
+
+@dataclass(frozen=True)
+class ExportFormat:
+    """One export format: ``write(data, path)`` writes the whole file at ``path``."""
+
+    write: Callable[[RunData, Path], None]
+    suffix: str
+    description: str
+
+
+def _write_csv(data: RunData, path: Path) -> None:
+    with open(path, "w", encoding="utf-8", newline="\n") as f:
+        to_csv(data, f)
+
+
+def _binary(fn: Callable[[RunData, object], None]) -> Callable[[RunData, Path], None]:
+    def write(data: RunData, path: Path) -> None:
+        with open(path, "wb") as f:
+            fn(data, f)
+
+    return write
+
+
+#: The export formats (``lrsim export --to``): one entry each.
+FORMATS: Registry[ExportFormat] = Registry("export format")
+FORMATS.register("csv", ExportFormat(_write_csv, ".csv", "comma-separated text, # metadata lines"))
+FORMATS.register("mat", ExportFormat(_binary(to_mat), ".mat", "MATLAB v5, one column per channel"))
+FORMATS.register("npz", ExportFormat(_binary(to_npz), ".npz", "NumPy, one array per channel"))

@@ -21,10 +21,19 @@ from pathlib import Path
 
 import numpy as np
 
-from app.errors import UsageError
-from app.loop import Outcome, RunAborted, RunInfo, SinkBase
 from plant import channels as ch
+from plant.errors import UsageError
+from plant.protocols import Outcome, RunAborted, RunInfo, SinkBase
+from sessions.files import fsync_dir
 from sessions.runfile import block_record, make_header, packb, utc_now
+
+
+def check_new_recording(path: str | Path) -> Path:
+    """A recording is never overwritten: refuse a path that exists, at once (exit 2)."""
+    p = Path(path)
+    if p.exists():
+        raise UsageError(f"{p}: already exists; a recording is never overwritten")
+    return p
 
 
 class Recorder(SinkBase):
@@ -44,10 +53,8 @@ class Recorder(SinkBase):
         queue_blocks: int = 256,
         poll_s: float = 0.1,
     ) -> None:
-        self.path = Path(path)
+        self.path = check_new_recording(path)
         self.meta = dict(meta or {})
-        if self.path.exists():
-            raise UsageError(f"{self.path}: already exists; a recording is never overwritten")
         self.poll_s = poll_s
         self._limit = queue_blocks
         self._pending: collections.deque = collections.deque()
@@ -90,7 +97,7 @@ class Recorder(SinkBase):
             f.close()
             self._file = None
             raise UsageError(f"{self.path}: cannot write: {exc.strerror or exc}") from None
-        _fsync_dir(self.path.parent)
+        fsync_dir(self.path.parent)
         self.bytes_written = f.tell()
         self._cols = [(name, ch.INDEX[name]) for name in run.channels]
         self._col_index = np.array([i for _, i in self._cols])
@@ -261,17 +268,3 @@ def _sigint_deferred():
         yield
     finally:
         signal.signal(signal.SIGINT, old)
-
-
-def _fsync_dir(d: Path) -> None:
-    """Make the new file's directory entry durable too (POSIX; a no-op where unsupported)."""
-    try:
-        fd = os.open(d, os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:
-        pass
-    finally:
-        os.close(fd)

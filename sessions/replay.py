@@ -1,9 +1,11 @@
-"""Replay: a recorded run flown again by the same loop, with the recorded stick as its source.
+"""Replay: the recorded stick as an input source, and the comparison of a re-simulated run
+with its file.
 
-``verify`` re-simulates a run headless from its recorded stick (and, for a model-pilot run,
-also with the model pilot and its recorded seed) and holds the result to the file bit for
-bit: the plant is a pure step, so any difference means the file, the code or the
-configuration changed.
+The run builder (``app.runs``) flies a replay through the same loop as every run, and
+``app.runs.verify`` re-simulates a run headless from its recorded stick (and, for a
+model-pilot run, also with the model pilot and its recorded seed) and holds the result to
+the file bit for bit with ``first_difference``: the plant is a pure step, so any difference
+means the file, the code or the configuration changed.
 """
 
 from __future__ import annotations
@@ -13,8 +15,8 @@ from pathlib import Path
 
 import numpy as np
 
-from app.loop import Outcome, RunAborted, SinkBase, run
 from plant import channels as ch
+from plant.protocols import RunAborted, SinkBase
 from sessions.runfile import RunData, read_run
 
 #: Channels that a re-simulation must reproduce exactly (t and u too: both deterministic).
@@ -86,25 +88,6 @@ def replay_duration_s(data: RunData) -> float:
     return float(duration)
 
 
-def replay_run(
-    data: RunData, clock, sinks: list, *, meta: dict | None = None, config=None,
-    plant=None,
-) -> Outcome:
-    """Fly a recorded run again through the loop with ``clock`` and ``sinks`` (a display
-    sink for watching, a motion publisher, a recorder, a capture for verifying).
-
-    ``config`` defaults to the recorded one; pass one whose physics sections are the
-    recorded ones (e.g. with the local ``display`` and ``motion`` sections) to watch or
-    stream the run with this lab's settings."""
-    r = data.run
-    seed = r.get("seed") if isinstance(r.get("seed"), int) else 0
-    return run(
-        config if config is not None else data.config, clock, ReplaySource(data), sinks,
-        seed=seed, duration_s=replay_duration_s(data), plant=plant,
-        meta={"replay_of": data.path, **(meta or {})},
-    )
-
-
 @dataclass
 class Difference:
     tick: int
@@ -131,9 +114,11 @@ class VerifyResult:
         return d
 
 
-def _first_difference(
+def first_difference(
     data: RunData, frames: np.ndarray, n: int, names: tuple[str, ...], mode: str
 ) -> Difference | None:
+    """The earliest tick (of the first ``n``) at which a channel of ``names`` differs in its
+    bits between the file and ``frames``."""
     best: Difference | None = None
     for name in names:
         if name not in data.channels:
@@ -145,50 +130,3 @@ def _first_difference(
             k = int(diff[0])
             best = Difference(k, name, float(rec[k]), float(rep[k]), mode)
     return best
-
-
-def verify(path: str | Path) -> VerifyResult:
-    """Re-simulate a recorded run and compare it bit for bit; the first differing tick and
-    channel if any. A torn file is verified over the ticks it holds."""
-    from app.clock import SimClock
-
-    data = read_run(path)
-    cfg = data.config
-    n = data.n_ticks
-    notes = list(data.notes)
-    res = VerifyResult(ok=True, path=str(path), ticks=n, modes=[], notes=notes)
-    if n == 0:
-        res.ok = False
-        notes.append("no ticks on disk to verify")
-        return res
-    cap = FrameCapture(n)
-    replay_run(data, SimClock(cfg.timing.rate_hz), [cap])
-    res.modes.append("stick")
-    candidates = []
-    if cap.n < n:
-        candidates.append(Difference(cap.n, "ticks", float(n), float(cap.n), "stick"))
-    d = _first_difference(data, cap.frames, min(n, cap.n), VERIFY_CHANNELS, "stick")
-    if d is not None:
-        candidates.append(d)
-    r = data.run
-    if r.get("input") == "model":
-        from pilot_models.model_pilot import ModelPilot
-
-        seed = r.get("seed") if isinstance(r.get("seed"), int) else 0
-        source = ModelPilot(cfg, model=r.get("pilot"), remnant=bool(r.get("remnant")))
-        cap2 = FrameCapture(n)
-        run(cfg, SimClock(cfg.timing.rate_hz), source, [cap2], seed=seed,
-            duration_s=n / data.rate_hz)
-        res.modes.append("model")
-        names = VERIFY_CHANNELS + ("stick",) + (("remnant",) if "remnant" in data.channels
-                                                 else ())
-        d = _first_difference(data, cap2.frames, n, names, "model")
-        if d is not None:
-            candidates.append(d)
-    if candidates:
-        res.ok = False
-        res.first = min(candidates, key=lambda c: c.tick)
-    checksum = [s for s in data.notes if "fails its checksum" in s]
-    if checksum:
-        res.ok = False
-    return res

@@ -21,8 +21,9 @@ from typing import Any
 
 import numpy as np
 
-from app.config import Config, load_config
-from app.errors import UsageError
+from plant.errors import UsageError
+from plant.measures import window_measures
+from sessions.config import Config
 
 REQUIRED = ("u", "f_t", "e_y")
 
@@ -59,10 +60,8 @@ def load_run(path: str | Path) -> RunSignals:
     p = Path(path)
     if not p.is_file():
         raise UsageError(f"{p}: no such run file")
-    try:
-        from sessions.runfile import read_run
-    except ImportError as exc:  # the sessions reader is not on this branch
-        raise UsageError(f"{p}: cannot read run files here ({exc})") from None
+    from sessions.runfile import read_run
+
     try:
         run = read_run(p)
     except UsageError:
@@ -75,9 +74,7 @@ def load_run(path: str | Path) -> RunSignals:
     if missing:
         raise UsageError(f"{p}: run file has no {', '.join(missing)} channel")
     rate = float(run.rate_hz)
-    start = getattr(run, "measurement_start_tick", None)
-    if not isinstance(start, int):
-        start = int(round(load_config().timing.measurement_start_s * rate))
+    start = run.measurement_start_tick
     u = np.asarray(chans["u"], dtype=np.float64)
     t = np.asarray(chans["t"], dtype=np.float64) if "t" in chans else np.arange(u.size) / rate
     info = getattr(run, "run", None)
@@ -111,15 +108,9 @@ def check_fit_length(run: RunSignals, n_params: int, max_lag: int) -> None:
 def session_kinds(folder: Path) -> dict[str | int, str]:
     """Run kinds from ``session.yaml``: its ``runs`` list, each entry naming its file
     (``file``/``path``/``name``) or its run number (``run``) and its ``kind``."""
-    import yaml
+    from sessions.session import read_sidecar
 
-    f = folder / "session.yaml"
-    if not f.is_file():
-        return {}
-    try:
-        doc = yaml.safe_load(f.read_text(encoding="utf-8"))
-    except (yaml.YAMLError, OSError, UnicodeDecodeError) as exc:
-        raise UsageError(f"{f}: unreadable session file: {str(exc).splitlines()[0]}") from None
+    doc = read_sidecar(folder)
     runs = doc.get("runs") if isinstance(doc, dict) else None
     out: dict[str | int, str] = {}
     for entry in runs if isinstance(runs, list) else []:
@@ -180,17 +171,16 @@ def analyze_runs(
     from pilot_models import theory as th
     from pilot_models.arx import NK_MAX, fit_arx
 
-    cfg = cfg or load_config()
+    cfg = cfg or Config()
     nk_max = NK_MAX if nk_max is None else nk_max
     w = th.frequency_grid(0.1, 30.0, 120) if w is None else np.asarray(w)
     rows = []
     for r in runs:
-        e = r.e_y[r.window]
+        m = window_measures(r.e_y[r.window], 0)
         rows.append({
             "name": r.name, "number": r.number, "kind": r.kind, "complete": r.complete,
             "measurement": r.complete and r.kind == "measurement",
-            "rms_ey_m": float(np.sqrt(np.mean(e * e))) if e.size else float("nan"),
-            "max_ey_m": float(np.max(np.abs(e))) if e.size else float("nan"),
+            "rms_ey_m": m["rms_ey_m"], "max_ey_m": m["max_ey_m"],
         })
     meas = [r for r, row in zip(runs, rows) if row["measurement"]]
     out: dict[str, Any] = {"runs": rows, "measurement_runs": [r.name for r in meas]}
@@ -370,7 +360,7 @@ def _png(fig) -> str:
 
 
 def _clean(obj: Any) -> Any:
-    from app.commands.common import json_safe
+    from sessions.files import json_safe
 
     return json_safe(obj)
 

@@ -25,7 +25,7 @@ from typing import Any
 import msgpack
 import numpy as np
 
-from app.errors import UsageError
+from plant.errors import UsageError
 
 FORMAT = "lrsim-run"
 VERSION = 1
@@ -64,10 +64,8 @@ def software_versions() -> dict:
     it). Computed once per process; the git call costs a few ms."""
     global _SOFTWARE
     if _SOFTWARE is None:
-        from app import __version__
-
         sw: dict[str, Any] = {
-            "lrsim": __version__,
+            "lrsim": _version("lrsim"),
             "python": platform.python_version(),
             "numpy": np.__version__,
             "numba": _version("numba"),
@@ -114,8 +112,8 @@ def packb(record: dict) -> bytes:
 
 def make_header(info: Any, created: str | None = None) -> dict:
     """The header record of a run described by the loop's RunInfo."""
-    from app.config import to_dict
     from plant.channels import UNITS
+    from sessions.config import to_dict
 
     run = {
         **{k: v for k, v in info.source.items()},
@@ -198,7 +196,7 @@ class RunData:
     @property
     def config(self):
         """The run's resolved Config, rebuilt (and validated) from the header."""
-        from app.config import ConfigError, from_dict
+        from sessions.config import ConfigError, from_dict
 
         tree = self.header.get("config")
         if not isinstance(tree, dict):
@@ -210,12 +208,14 @@ class RunData:
 
     @property
     def measurement_start_tick(self) -> int:
+        from plant.measures import measurement_start_tick
+
         k = self.run.get("measurement_start_tick")
         if isinstance(k, int) and not isinstance(k, bool) and k >= 0:
             return k
         try:
-            start = self.header["config"]["timing"]["measurement_start_s"]
-            return int(round(float(start) * self.rate_hz))
+            start = float(self.header["config"]["timing"]["measurement_start_s"])
+            return measurement_start_tick(start, self.rate_hz, 2**62)
         except (KeyError, TypeError, ValueError):
             return 0
 
@@ -225,15 +225,9 @@ class RunData:
         e = self.channels.get("e_y")
         if e is None:
             return {"rms_ey_m": math.nan, "max_ey_m": math.nan, "samples": 0}
-        w = e[self.measurement_start_tick:]
-        w = w[np.isfinite(w)]
-        if w.size == 0:
-            return {"rms_ey_m": math.nan, "max_ey_m": math.nan, "samples": 0}
-        return {
-            "rms_ey_m": float(np.sqrt(np.mean(w * w))),
-            "max_ey_m": float(np.max(np.abs(w))),
-            "samples": int(w.size),
-        }
+        from plant.measures import window_measures
+
+        return window_measures(e, self.measurement_start_tick, finite_only=True)
 
     def frames(self) -> np.ndarray:
         """The samples in the loop's frame layout (n, N_CHANNELS); channels the file lacks

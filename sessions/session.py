@@ -15,7 +15,6 @@ methods; the keys that call them belong to the display.
 from __future__ import annotations
 
 import math
-import os
 import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -24,8 +23,9 @@ from typing import Any
 
 import yaml
 
-from app.config import Config, ConfigError, load_config, to_dict
-from app.errors import UsageError
+from plant.errors import ConfigError, UsageError
+from sessions.config import Config, to_dict
+from sessions.files import write_atomic
 from sessions.runfile import EXTENSION, RunFileError, read_run, utc_now
 
 SUBJECT_RE = re.compile(r"[A-Za-z0-9]{1,16}")
@@ -47,15 +47,26 @@ def check_subject(subject: str) -> str:
 # ----------------------------------------------------------------------------- protocol
 
 
+def _inputs() -> tuple[str, ...]:
+    from sessions.sources import live_inputs
+
+    return live_inputs()
+
+
+def _scenes() -> tuple[str, ...]:
+    from scenes import SCENES
+
+    return SCENES.names()
+
+
 @dataclass(frozen=True)
 class Condition:
     name: str = "joystick"
-    input: str = field(
-        default="joystick", metadata={"choices": ("joystick", "keyboard", "mouse", "model")}
-    )
-    pilot: str = field(default="RLFF", metadata={"choices": ("FB", "RFF", "LFF", "RLFF")})
+    input: str = field(default="joystick", metadata={"choices": _inputs})
+    # a set of the config's pilot.sets: checked against the session's config
+    pilot: str = "RLFF"
     disturbance_gain: float = field(default=4.0, metadata={"min": 0.0, "max": 90.0})
-    scene: str = field(default="outside", metadata={"choices": ("outside", "schematic")})
+    scene: str = field(default="outside", metadata={"choices": _scenes})
 
 
 @dataclass(frozen=True)
@@ -94,11 +105,11 @@ class Protocol:
             self.conditions[0]
 
 
-def _protocol_from_loc(loc: Any) -> Protocol:
+def _protocol_from_loc(loc: Any, config: Config | None = None) -> Protocol:
     # The config machinery (file:line errors, unknown keys, ranges, choices) applied to the
     # protocol's own dataclasses.
-    from app.config import build_dataclass as _build
-    from app.config import where as _where
+    from sessions.config import build_dataclass as _build
+    from sessions.config import where as _where
 
     proto: Protocol = _build(Protocol, loc, "")
     top = loc.value
@@ -118,45 +129,56 @@ def _protocol_from_loc(loc: Any) -> Protocol:
     if tr.rule == "plateau" and tr.max_runs < max(tr.runs, tr.window):
         w = _where(top["training"]) if "training" in top else _where(loc)
         raise ConfigError(f"{w}: training.max_runs must be >= runs and window")
+    sets = tuple((config or Config()).pilot.sets)
+    for i, c in enumerate(proto.conditions):
+        if c.pilot not in sets:
+            node = top["conditions"].value[i]
+            w = _where(node.value.get("pilot", node) if isinstance(node.value, dict) else node)
+            raise ConfigError(f"{w}: conditions[{i}].pilot: {c.pilot!r} is not one of "
+                              f"{', '.join(sets)} (pilot.sets of the config)")
     return proto
 
 
-def load_protocol(path: str | Path | None = None) -> Protocol:
+def load_protocol(path: str | Path | None = None, config: Config | None = None) -> Protocol:
     """The protocol YAML at ``path`` (defaults for anything it leaves out), validated with
-    file:line errors; None gives the default protocol."""
-    from app.config import read_located
+    file:line errors (a condition's pilot against ``config``'s pilot sets); None gives the
+    default protocol."""
+    from sessions.config import read_located
 
     if path is None:
         return Protocol()
-    return _protocol_from_loc(read_located(path, "protocol"))
+    return _protocol_from_loc(read_located(path, "protocol"), config)
 
 
-def protocol_from_dict(tree: dict, file: str = "session.yaml protocol") -> Protocol:
-    from app.config import locate as _locate
+def protocol_from_dict(tree: dict, file: str = "session.yaml protocol",
+                       config: Config | None = None) -> Protocol:
+    from sessions.config import locate as _locate
 
-    return _protocol_from_loc(_locate(tree, file))
+    return _protocol_from_loc(_locate(tree, file), config)
 
 
 # ----------------------------------------------------------------------------- sidecar
 
 
-def write_atomic(path: Path, text: str) -> None:
-    """Replace ``path`` with ``text`` so that a crash leaves the old or the new file, never
-    half of one: write a temporary file beside it, fsync, rename, fsync the folder."""
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    with open(tmp, "w", encoding="utf-8") as f:
-        f.write(text)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+def read_sidecar(path: str | Path) -> dict | None:
+    """A session's ``session.yaml`` (a folder or the file itself): the mapping it holds, or
+    None when there is none; an unreadable file, bad YAML or anything but a mapping is a
+    one-line ``UsageError`` naming the file. The one reader of sidecars."""
+    p = Path(path)
+    if p.is_dir():
+        p = p / SIDECAR
+    if not p.exists():
+        return None
     try:
-        fd = os.open(path.parent, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
-    except OSError:
-        pass
+        doc = yaml.safe_load(p.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise UsageError(f"{p}: cannot read: {first}") from None
+    if doc is None:
+        return {}
+    if not isinstance(doc, dict):
+        raise UsageError(f"{p}: not an lrsim session file (expected a mapping)")
+    return doc
 
 
 def _num(v: Any) -> float | None:
@@ -206,7 +228,7 @@ class SessionRunner:
     ) -> None:
         self.subject = check_subject(subject)
         self.data_dir = Path(data_dir)
-        self.base_config = config or load_config()
+        self.base_config = config or Config()
         subj_dir = self.data_dir / f"sub-{subject}"
         if session is None:
             session = self._pick_session(subj_dir)
@@ -217,7 +239,8 @@ class SessionRunner:
         self.sidecar = self.dir / SIDECAR
         if self.sidecar.exists():
             self.state = self._load_sidecar()
-            stored = protocol_from_dict(self.state["protocol"], f"{self.sidecar}: protocol")
+            stored = protocol_from_dict(self.state["protocol"], f"{self.sidecar}: protocol",
+                                        self.base_config)
             if protocol is not None and protocol != stored:
                 raise UsageError(
                     f"{self.sidecar}: this session was started with another protocol; "
@@ -250,17 +273,14 @@ class SessionRunner:
             return 1
         last = subj_dir / f"ses-{nums[-1]:02d}" / SIDECAR
         try:
-            status = (yaml.safe_load(last.read_text(encoding="utf-8")) or {}).get("status")
-        except (OSError, yaml.YAMLError):
+            status = (read_sidecar(last) or {}).get("status")
+        except UsageError:
             status = None
         return nums[-1] if status not in ("finished", "aborted") else nums[-1] + 1
 
     def _load_sidecar(self) -> dict:
-        try:
-            st = yaml.safe_load(self.sidecar.read_text(encoding="utf-8"))
-        except (OSError, yaml.YAMLError) as exc:
-            raise UsageError(f"{self.sidecar}: cannot read: {exc}") from None
-        if not isinstance(st, dict) or st.get("format") != "lrsim-session":
+        st = read_sidecar(self.sidecar)
+        if st is None or st.get("format") != "lrsim-session":
             raise UsageError(f"{self.sidecar}: not an lrsim session file")
         if st.get("subject") != self.subject:
             raise UsageError(f"{self.sidecar}: belongs to subject {st.get('subject')!r}")

@@ -11,11 +11,9 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
-
-from app.errors import UsageError
+from plant.errors import UsageError
 from sessions.runfile import EXTENSION, RunFileError, read_run
-from sessions.session import RUN_RE, SIDECAR
+from sessions.session import RUN_RE, read_sidecar
 
 
 @dataclass
@@ -37,12 +35,7 @@ def session_rows(folder: str | Path) -> tuple[list[Row], dict]:
     d = Path(folder)
     if not d.is_dir():
         raise UsageError(f"{d}: not a folder")
-    side: dict = {}
-    if (d / SIDECAR).exists():
-        try:
-            side = yaml.safe_load((d / SIDECAR).read_text(encoding="utf-8")) or {}
-        except yaml.YAMLError as exc:
-            raise UsageError(f"{d / SIDECAR}: cannot read: {exc}") from None
+    side = read_sidecar(d) or {}
     by_run = {r.get("run"): r for r in side.get("runs", []) if isinstance(r, dict)}
     files = []
     for p in d.glob(f"*{EXTENSION}"):

@@ -67,7 +67,6 @@ class PygameClock:
 
 def measure(kind: str, seconds: float, cfg, rt_priority: int = 0) -> dict:
     from app.clock import WallClock
-    from app.commands.run import warm_up
     from app.loop import run
     from pilot_models.model_pilot import ModelPilot
     from plant.helicopter import Plant
@@ -84,7 +83,6 @@ def measure(kind: str, seconds: float, cfg, rt_priority: int = 0) -> dict:
         old = raise_priority(rt_priority)
     src = ModelPilot(cfg)
     plant = Plant.from_config(cfg)
-    warm_up(plant, src)
     try:
         out = run(cfg, clock, src, [], duration_s=seconds, plant=plant)
     finally:

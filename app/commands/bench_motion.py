@@ -124,11 +124,11 @@ def main(args: argparse.Namespace) -> int:
         sock = pub._sock
         import zmq
 
-        terms = pub._terms
+        rates = pub._rates
 
         def json_tick(k: int, fr) -> None:
             msg = {"v": 1, "seq": k, "t": float(fr[0]), "stamp_ns": time.monotonic_ns(),
-                   **cue(fr, cfg, terms), "mode": "run"}
+                   **cue(fr, cfg, rates), "mode": "run"}
             try:
                 sock.send(json.dumps(msg).encode(), zmq.NOBLOCK)
             except zmq.ZMQError:

@@ -27,8 +27,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def frame_states(cfg, seconds: float) -> list:
     """The scene states of a model pilot's run (remnant on), countdown included."""
-    from app.timeline import Timeline
     from pilot_models.batch import simulate
+    from plant.timeline import Timeline
     from scenes.state import SceneState
 
     frames = simulate(cfg, duration_s=seconds)

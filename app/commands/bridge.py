@@ -19,7 +19,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--endpoint", metavar="EP", help="SUB endpoint to bind (bridge.endpoint)")
     p.add_argument("--control", metavar="EP", help="REP control endpoint (bridge.control)")
-    p.add_argument("--platform", choices=("sim", "udp", "null"), help="back-end (bridge.platform)")
+    from io_devices.platforms import PLATFORMS
+
+    p.add_argument("--platform", choices=PLATFORMS.names(), help="back-end (bridge.platform)")
     p.add_argument("--udp", metavar="HOST:PORT", help="udp back-end target (bridge.udp_*)")
     p.add_argument("--rate", type=float, metavar="HZ", help="bridge loop rate (bridge.rate_hz)")
     p.add_argument("--log", metavar="FILE", help="JSON Lines log: a header, then one line a tick")

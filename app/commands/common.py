@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from pathlib import Path
 from typing import Any
 
 from app.config import Config, load_config
+from sessions.files import json_safe  # noqa: F401 - re-exported for the commands
 
 
 def add_config_arg(p: argparse.ArgumentParser) -> None:
@@ -23,23 +23,6 @@ def config_from_args(args: argparse.Namespace, **overrides: Any) -> Config:
     cfg = load_config(getattr(args, "config", None))
     changes = {k: v for k, v in overrides.items() if v is not None}
     return cfg.replace(**changes) if changes else cfg
-
-
-def json_safe(obj: Any) -> Any:
-    """Plain JSON values: NaN and infinities become null (JSON has no word for them),
-    numpy scalars become Python numbers."""
-    if hasattr(obj, "item") and not isinstance(obj, (list, tuple, dict, str)):
-        try:
-            obj = obj.item()
-        except (TypeError, ValueError):
-            pass
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    if isinstance(obj, dict):
-        return {k: json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [json_safe(v) for v in obj]
-    return obj
 
 
 def print_json(obj: Any) -> None:
@@ -72,6 +55,57 @@ def add_motion_arg(p: argparse.ArgumentParser, what: str = "stream motion cues")
     )
 
 
-def motion_counts(timing: dict) -> dict:
-    """What the motion publisher reported about a run (for the JSON summaries)."""
-    return {k: timing.get(k) for k in ("motion_sent", "motion_dropped", "motion_connected")}
+def add_pilot_arg(p: argparse.ArgumentParser, what: str = "pilot parameter set") -> None:
+    """``--pilot NAME``: a set of the config's ``pilot.sets`` (Table 1's FB, RFF, LFF, RLFF
+    and any a ``--config`` file adds), checked once the config is read (``check_pilot``)."""
+    p.add_argument(
+        "--pilot", default=None, metavar="SET",
+        help=f"{what}: FB, RFF, LFF, RLFF or a set of the config's pilot.sets "
+        "(default pilot.model, RLFF)",
+    )
+
+
+def check_pilot(cfg: Config, pilot: str | None) -> None:
+    """A ``--pilot`` that the config has no set for: one line, exit 2."""
+    from app.errors import UsageError
+    from pilot_models.config import pilot_sets
+
+    if pilot is not None and pilot not in pilot_sets(cfg):
+        raise UsageError(f"--pilot {pilot}: not one of {', '.join(pilot_sets(cfg))} "
+                         "(pilot.sets of the config)")
+
+
+def add_rt_priority_arg(p: argparse.ArgumentParser, when: str = "") -> None:
+    p.add_argument(
+        "--rt-priority",
+        type=int,
+        default=0,
+        metavar="N",
+        help=f"{when}run the loop under SCHED_FIFO priority N (1-99; Linux, needs "
+        "CAP_SYS_NICE or an rtprio limit): ticks stay on time on a busy machine. Default 0: "
+        "normal priority",
+    )
+
+
+def check_rt_priority(priority: int) -> None:
+    from app.errors import UsageError
+
+    if not (0 <= priority <= 99):
+        raise UsageError(f"--rt-priority {priority}: must be within 0..99")
+
+
+def add_scene_arg(p: argparse.ArgumentParser) -> None:
+    from scenes import SCENES
+
+    p.add_argument("--scene", choices=SCENES.names(), default=None,
+                   help="the scene (display.scene; default outside, the out-of-the-window view)")
+
+
+def screenshot_times(text: str) -> tuple[float, ...]:
+    """``--screenshot-at S[,S...]``: run times in seconds."""
+    from app.errors import UsageError
+
+    try:
+        return tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise UsageError(f"--screenshot-at {text!r}: give run times in s, e.g. 12,17.5") from None

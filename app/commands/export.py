@@ -6,9 +6,13 @@ import argparse
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from sessions.export import FORMATS
+
     p = sub.add_parser("export", help="export a run file to CSV, MATLAB .mat or NumPy .npz")
     p.add_argument("file", metavar="FILE", help="a .lrrun file (a torn one exports what it holds)")
-    p.add_argument("--to", required=True, choices=("csv", "mat", "npz"), help="output format")
+    p.add_argument("--to", required=True, choices=FORMATS.names(),
+                   help="output format: " + "; ".join(
+                       f"{n} ({f.description})" for n, f in FORMATS.items()))
     p.add_argument("--out", required=True, metavar="PATH", help="output file")
     p.add_argument("--force", action="store_true", help="overwrite PATH if it exists")
     p.set_defaults(func=main)

@@ -7,17 +7,16 @@ import argparse
 from app.commands.common import (
     add_config_arg,
     add_motion_arg,
+    add_pilot_arg,
+    add_rt_priority_arg,
+    check_rt_priority,
     config_from_args,
-    motion_counts,
-    print_json,
 )
-
-PILOTS = ("FB", "RFF", "LFF", "RLFF")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("headless", help="fly one run with a model pilot, no display")
-    p.add_argument("--pilot", choices=PILOTS, default=None, help="pilot model (default RLFF)")
+    add_pilot_arg(p)
     p.add_argument(
         "--disturbance-std",
         type=float,
@@ -42,13 +41,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="pace the run on the wall clock at the tick rate (as the lab does), not as fast as "
         "possible; prints the tick timing",
     )
-    p.add_argument(
-        "--rt-priority",
-        type=int,
-        default=0,
-        metavar="N",
-        help="with --realtime: SCHED_FIFO priority N for the loop (Linux, needs privilege)",
-    )
+    add_rt_priority_arg(p, "with --realtime: ")
     p.add_argument(
         "--record", metavar="PATH", default=None,
         help="record the run to this .lrrun file (never overwrites an existing file)",
@@ -60,75 +53,29 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def main(args: argparse.Namespace) -> int:
-    from app.clock import SimClock, WallClock, timing_line
+    from app.commands.common import check_pilot
     from app.errors import UsageError
-    from app.loop import run
-    from pilot_models.model_pilot import ModelPilot
+    from app.runs import RunSpec, fly, print_summary, summary
 
     if args.disturbance_std is not None and not (0.0 <= args.disturbance_std <= 90.0):
         raise UsageError(f"--disturbance-std {args.disturbance_std}: must be within 0..90 deg")
     if args.duration is not None and not (0.0 < args.duration <= 24 * 3600):
         raise UsageError(f"--duration {args.duration}: must be > 0 s and at most a day")
+    check_rt_priority(args.rt_priority)
     cfg = config_from_args(
         args,
         **{
-            "pilot.model": args.pilot,
             "disturbance.gain": args.disturbance_std,
             "remnant.enabled": args.remnant,
             "timing.duration_s": args.duration,
         },
     )
-    source = ModelPilot(cfg)
-    sinks: list = []
-    if args.motion is not None:
-        from io_devices.motion import MotionPublisher
-
-        sinks.append(MotionPublisher(args.motion or None, cfg))
-    if args.record:
-        from sessions.recorder import Recorder
-
-        sinks.append(Recorder(args.record))
-    rate = cfg.timing.rate_hz
-    if args.realtime:
-        from app.commands.run import warm_up
-        from plant.helicopter import Plant
-
-        plant = Plant.from_config(cfg)
-        warm_up(plant, source)  # numba's cache loads before the clock starts
-        clock = WallClock(rate, capacity=cfg.timing.ticks(), realtime_priority=args.rt_priority)
-    else:
-        plant, clock = None, SimClock(rate)
-    outcome = run(cfg, clock, source, sinks, seed=args.seed, plant=plant)
-    summary = {
-        "pilot": source.model,
-        "disturbance_std_deg": cfg.disturbance.gain,
-        "disturbance_std_actual_deg": cfg.disturbance.gain * cfg.disturbance.unit_std_deg,
-        "remnant": source.remnant,
-        "seed": args.seed,
-        "duration_s": cfg.timing.duration_s,
-        "ticks": outcome.ticks,
-        "complete": outcome.complete,
-        "rms_ey_m": outcome.metrics["rms_ey_m"],
-        "max_ey_m": outcome.metrics["max_ey_m"],
-        "measurement_window_s": [cfg.timing.measurement_start_s, cfg.timing.duration_s],
-        "record": args.record,
-    }
-    if args.realtime:
-        summary["timing"] = outcome.timing
-    if args.motion is not None:
-        summary["motion"] = motion_counts(outcome.timing)
-    if args.json:
-        print_json(summary)
-    else:
-        rem = "with remnant" if source.remnant else "no remnant"
-        print(
-            f"{source.model} pilot, disturbance {cfg.disturbance.gain:g} deg, {rem}, "
-            f"seed {args.seed}: {outcome.ticks} ticks ({cfg.timing.duration_s:g} s)"
-        )
-        print(
-            f"  RMS(e_y) = {summary['rms_ey_m']:.4f} m   max|e_y| = {summary['max_ey_m']:.4f} m"
-            f"   (window {cfg.timing.measurement_start_s:g}-{cfg.timing.duration_s:g} s)"
-        )
-        if args.realtime:
-            print("  " + timing_line(outcome.timing))
+    check_pilot(cfg, args.pilot)
+    if args.pilot is not None:
+        cfg = cfg.replace(**{"pilot.model": args.pilot})
+    spec = RunSpec(cfg, input="model", seed=args.seed, realtime=args.realtime,
+                   rt_priority=args.rt_priority if args.realtime else 0, record=args.record,
+                   motion=args.motion)
+    outcome = fly(spec)
+    print_summary(spec, outcome, summary(spec, outcome), as_json=args.json)
     return 0 if outcome.complete else 1

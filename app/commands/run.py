@@ -3,26 +3,37 @@ the stick from a joystick (or keyboard, mouse, or a model pilot for checks), the
 ``--record`` keeps it in a run file, ``--motion`` streams it to the motion bridge.
 ``lrsim run --subject ID`` flies a whole session instead (``app.lab_session``).
 
-``fly_run`` is the reusable part: "fly one run with these settings" in an open window, so a
-session runner can call it run after run with the same window (``open_window``).
+The command only turns its arguments into a ``RunSpec`` (``app.runs``) and prints the
+result; a session's runs go through the same builder.
 """
 
 from __future__ import annotations
 
 import argparse
 
-from app.commands.common import add_config_arg, add_motion_arg, config_from_args, print_json
-
-PILOTS = ("FB", "RFF", "LFF", "RLFF")
-INPUTS = ("joystick", "keyboard", "mouse", "model")
+from app.commands.common import (
+    add_config_arg,
+    add_motion_arg,
+    add_pilot_arg,
+    add_rt_priority_arg,
+    add_scene_arg,
+    check_pilot,
+    check_rt_priority,
+    config_from_args,
+    screenshot_times,
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("run", help="fly one lab run in a window (joystick, keyboard, mouse, model)")
+    from sessions.sources import SOURCES, live_inputs
+
     p.add_argument(
-        "--input", choices=INPUTS, default=None, help="stick input (default joystick)"
+        "--input", choices=live_inputs(), default=None,
+        help="stick input (default joystick): " + "; ".join(
+            f"{n}: {SOURCES.get(n).description}" for n in live_inputs()),
     )
-    p.add_argument("--pilot", choices=PILOTS, default=None, help="model pilot for --input model")
+    add_pilot_arg(p, "model pilot for --input model")
     p.add_argument(
         "--joystick", type=int, default=None, metavar="N", help="joystick index (default 0)"
     )
@@ -36,12 +47,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--duration", type=float, default=None, metavar="S", help="run length (default 60)"
     )
-    p.add_argument(
-        "--scene",
-        choices=("outside", "schematic"),
-        default=None,
-        help="out-of-the-window view (default) or the schematic of Fig. 2",
-    )
+    add_scene_arg(p)
     p.add_argument(
         "--seed", type=int, default=None, help="remnant seed for --input model (default 0)"
     )
@@ -86,142 +92,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=main)
 
 
-def add_rt_priority_arg(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--rt-priority",
-        type=int,
-        default=0,
-        metavar="N",
-        help="run the loop under SCHED_FIFO priority N (1-99; Linux, needs CAP_SYS_NICE or "
-        "an rtprio limit): ticks stay on time on a busy machine. Default 0: normal priority",
-    )
-
-
-def warm_up(plant, source, scene=None, canvas=None) -> None:
-    """Run every compiled kernel and the first scene draw once before the clock starts, so
-    loading numba's cache and the fonts does not make the first ticks late. The source is
-    reset by the loop afterwards, so reading it here leaves no trace."""
-    import numpy as np
-
-    cur = plant.initial_frame()
-    nxt = np.zeros_like(cur)
-    plant.tick(0, cur, nxt, 0.0)
-    if getattr(source, "kind", "") == "model":
-        source.reset(0)
-        source.read(cur)
-    if scene is not None and canvas is not None:
-        from scenes import overlay
-        from scenes.state import SceneState
-
-        for n in range(1, 6):
-            overlay.draw_countdown(canvas, n)
-        scene.draw(canvas, SceneState.from_frame(cur, 5))
-
-
-def make_source(
-    cfg,
-    kind: str,
-    *,
-    pilot: str | None = None,
-    joystick: int | None = None,
-    axis: int | None = None,
-    invert: bool | None = None,
-):
-    """The input source for ``--input``; a missing joystick is a ``UsageError`` (exit 2)."""
-    if kind == "model":
-        from pilot_models.model_pilot import ModelPilot
-
-        return ModelPilot(cfg, model=pilot)
-    if kind == "joystick":
-        from io_devices.joystick import JoystickSource
-
-        return JoystickSource(cfg, index=joystick, axis=axis, invert=invert)
-    if kind == "keyboard":
-        from io_devices.keyboard import KeyboardSource
-
-        return KeyboardSource(cfg, invert=invert)
-    if kind == "mouse":
-        from io_devices.keyboard import MouseSource
-
-        return MouseSource(cfg, invert=invert)
-    raise ValueError(kind)
-
-
-def open_window(cfg, title: str = "lrsim"):
-    """The window a session keeps for all its runs."""
-    from app.display import Window
-
-    return Window(cfg, title)
-
-
-def fly_run(
-    cfg,
-    source,
-    window,
-    *,
-    sinks=(),
-    scene=None,
-    seed: int = 0,
-    duration_s: float | None = None,
-    meta: dict | None = None,
-    screenshots: str | None = None,
-    screenshot_times: tuple[float, ...] = (),
-    show_score: bool = True,
-    clock=None,
-    before_display=(),
-):
-    """Fly one run in ``window`` on the wall clock: ``before_display`` (the motion publisher:
-    its cue leaves before the frame is drawn), the display sink, then ``sinks`` (recorder).
-    Returns the loop's ``Outcome``; the display sink's screenshots are in
-    ``outcome.timing['screenshots']``. Pass your own ``WallClock`` to keep its
-    ``tick_times()`` (the same numbers as the frames' ``wall`` channel)."""
-    from app.clock import WallClock
-    from app.display import DisplaySink
-    from app.loop import run
-    from plant.helicopter import Plant
-    from scenes import make_scene
-
-    scene = scene or make_scene(cfg.display.scene, cfg, window.width, window.height)
-    display = DisplaySink(
-        window,
-        scene,
-        cfg,
-        screenshots=screenshots,
-        screenshot_times=screenshot_times,
-        show_score=show_score,
-    )
-    plant = Plant.from_config(cfg)
-    warm_up(plant, source, scene, window.canvas)
-    clock = clock or WallClock(cfg.timing.rate_hz, capacity=cfg.timing.ticks(duration_s))
-    outcome = run(
-        cfg,
-        clock,
-        source,
-        [*before_display, display, *sinks],
-        seed=seed,
-        duration_s=duration_s,
-        meta=meta,
-        plant=plant,
-    )
-    outcome.timing["screenshots"] = list(display.saved)
-    return outcome
-
-
-def _times(text: str) -> tuple[float, ...]:
-    from app.errors import UsageError
-
-    try:
-        return tuple(float(v) for v in text.split(",") if v.strip())
-    except ValueError:
-        raise UsageError(f"--screenshot-at {text!r}: give run times in s, e.g. 12,17.5") from None
-
-
 def check_args(args: argparse.Namespace) -> None:
     """Refuse option combinations that cannot mean what the user wants (exit 2, one line)."""
     from app.errors import UsageError
 
-    if not (0 <= args.rt_priority <= 99):
-        raise UsageError(f"--rt-priority {args.rt_priority}: must be within 0..99")
+    check_rt_priority(args.rt_priority)
     if args.duration is not None and not (0.0 < args.duration <= 24 * 3600):
         raise UsageError(f"--duration {args.duration}: must be > 0 s and at most a day")
     if args.subject is None:
@@ -249,11 +124,13 @@ def main(args: argparse.Namespace) -> int:
     cfg = config_from_args(
         args,
         **{
-            "pilot.model": args.pilot,
             "timing.duration_s": args.duration,
             "display.scene": args.scene,
         },
     )
+    check_pilot(cfg, args.pilot)
+    if args.pilot is not None:
+        cfg = cfg.replace(**{"pilot.model": args.pilot})
     if args.subject is not None:
         from app.lab_session import run_session
 
@@ -263,93 +140,30 @@ def main(args: argparse.Namespace) -> int:
 
 def run_single(args: argparse.Namespace, cfg) -> int:
     """One run: (``--wait-start``), the run, the score; recorded and streamed if asked."""
-    from app.clock import WallClock, timing_line
+    from app.runs import Rig, RunSpec, fly, make_source, print_summary, summary
 
-    kind = args.input or "joystick"
-    seed = 0 if args.seed is None else args.seed
-    shots = _times(args.screenshot_at) if args.screenshots else ()
-    sinks: list = []
-    if args.record:
-        # Before anything else: an existing file is refused at once (exit 2) and stays as is.
-        from sessions.recorder import Recorder
-
-        meta = {"input": kind, "pilot": cfg.pilot.model if kind == "model" else None,
-                "seed": seed}
-        sinks.append(Recorder(args.record, meta))
-    # The source next: a missing joystick must stop us before a window opens.
-    source = make_source(
-        cfg,
-        kind,
-        pilot=args.pilot,
-        joystick=args.joystick,
-        axis=args.axis,
-        invert=args.invert,
+    spec = RunSpec(
+        cfg, input=args.input or "joystick", joystick=args.joystick, axis=args.axis,
+        invert=args.invert, seed=0 if args.seed is None else args.seed, realtime=True,
+        rt_priority=args.rt_priority, window=True, record=args.record, motion=args.motion,
+        screenshots=args.screenshots,
+        screenshot_times=screenshot_times(args.screenshot_at) if args.screenshots else (),
     )
-    window = motion = None
+    if args.record:  # before anything else: an existing file is refused and stays as is
+        from sessions.recorder import check_new_recording
+
+        check_new_recording(args.record)
+    source = make_source(spec)  # a missing joystick must stop us before a window opens
     flown = False  # the loop closes the source of a run it flies; otherwise we do
     try:
-        motion = open_motion(args, cfg)
-        window = open_window(cfg)
-        if args.wait_start and not window.wait_start():
-            print("lrsim run: stopped by operator before the start")
-            return 1
-        clock = WallClock(
-            cfg.timing.rate_hz, capacity=cfg.timing.ticks(), realtime_priority=args.rt_priority
-        )
-        outcome = fly_run(
-            cfg,
-            source,
-            window,
-            seed=seed,
-            screenshots=args.screenshots,
-            screenshot_times=shots,
-            clock=clock,
-            sinks=sinks,
-            before_display=[motion] if motion is not None else [],
-        )
-        flown = True
+        with Rig.open(cfg, motion=args.motion) as rig:
+            if args.wait_start and not rig.window.wait_start():
+                print("lrsim run: stopped by operator before the start")
+                return 1
+            flown = True
+            outcome = fly(spec, rig, source=source)
     finally:
         if not flown:
             source.close()  # it stops listening to the window's events
-        if window is not None:
-            window.close()
-        if motion is not None:
-            motion.shutdown()
-    timing = outcome.timing
-    summary = {
-        "input": source.describe(),
-        "ticks": outcome.ticks,
-        "complete": outcome.complete,
-        "reason": outcome.reason,
-        **outcome.metrics,
-        "record": args.record,
-        "timing": timing,
-    }
-    if args.json:
-        print_json(summary)
-    else:
-        print(f"run {outcome.reason}: {outcome.ticks} ticks, input {kind}")
-        print(
-            f"  RMS(e_y) = {outcome.metrics['rms_ey_m']:.4f} m   "
-            f"max|e_y| = {outcome.metrics['max_ey_m']:.4f} m"
-        )
-        print("  " + timing_line(outcome.timing))
-        if args.record:
-            print(f"  recorded to {args.record}")
-        if motion is not None:
-            print(f"  motion: {timing.get('motion_sent')} messages sent, "
-                  f"{timing.get('motion_dropped')} dropped, bridge "
-                  f"{'connected' if timing.get('motion_connected') else 'NOT connected'}")
-        for s in timing["screenshots"]:
-            print(f"  screenshot {s}")
+    print_summary(spec, outcome, summary(spec, outcome), as_json=args.json)
     return 0 if outcome.complete else 1
-
-
-def open_motion(args: argparse.Namespace, cfg):
-    """The motion stream of ``--motion`` (None without it): one persistent stream for all the
-    runs of this command, ``shutdown()`` at the end."""
-    if args.motion is None:
-        return None
-    from io_devices.motion import MotionPublisher
-
-    return MotionPublisher(args.motion or None, cfg, persistent=True)

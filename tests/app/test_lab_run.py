@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+from dataclasses import replace
 
 import pytest
 
@@ -59,8 +60,8 @@ def test_scripted_model_run_with_scene_and_screenshots(tmp_path):
     import pygame
 
     from app.config import load_config
-    from app.timeline import Timeline
     from io_devices.sdl import init_pygame
+    from plant.timeline import Timeline
     from scenes import make_scene
     from scenes.canvas import SurfaceCanvas
     from scenes.state import SceneState
@@ -153,16 +154,14 @@ class SlowScene:
 
 
 def test_display_drops_to_every_other_tick_when_drawing_does_not_fit(cfg):
-    from app.commands.run import fly_run, open_window
-    from pilot_models.model_pilot import ModelPilot
+    from app.runs import Rig, RunSpec, fly, open_window
 
     c = cfg.replace(**{"display.score_seconds": 0.0, "display.width": 320, "display.height": 180})
-    w = open_window(c)
-    try:
-        out = fly_run(c, ModelPilot(c), w, scene=SlowScene(c), duration_s=1.6)
-        fixed = fly_run(c.replace(**{"display.draw_every": 2}), ModelPilot(c), w, duration_s=0.5)
-    finally:
-        w.close()
+    lab = RunSpec(c, input="model", realtime=True, window=True)
+    with Rig(window=open_window(c)) as rig:
+        out = fly(replace(lab, duration_s=1.6), rig, scene=SlowScene(c))
+        fixed = fly(replace(lab, config=c.replace(**{"display.draw_every": 2}), duration_s=0.5),
+                    rig)
     t = out.timing
     assert out.complete and t["draw_every"] == 2 and t["draw_every_switched_at_tick"] == 99
     assert t["render_frames"] == 100 + 30  # ticks 0-99, then the even ticks 100-158

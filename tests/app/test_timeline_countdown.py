@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from app.timeline import Timeline
+from plant.timeline import Timeline
 
 
 def test_window_and_ticks(cfg):

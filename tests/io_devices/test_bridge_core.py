@@ -384,14 +384,15 @@ def test_jerk_limited_in_every_state_and_tracking_is_the_cue(settings: CoreSetti
     step's |da|/dt within the jerk limit while PARKED, ENGAGING, TRACKING and FADING; once
     settled the pose is 0.5 phi and 0.06 (y - D/2) of the simulator's next frame; the fade
     after the stream stops ends at neutral."""
-    from io_devices.motion import cue, disturbance_rate_terms
+    from io_devices.motion import cue
     from pilot_models.batch import simulate
     from plant import channels as ch
+    from plant.helicopter import Rates
 
     cfg = load_config()
-    terms = disturbance_rate_terms(cfg)
+    rates = Rates(cfg)
     frames = simulate(cfg, seed=0, duration_s=30.0)
-    cues = [cue(f, cfg, terms) for f in frames]
+    cues = [cue(f, cfg, rates) for f in frames]
     core = BridgeCore(settings)
     dt = settings.dt
     n_msgs = len(cues) - 1

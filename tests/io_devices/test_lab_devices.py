@@ -7,7 +7,7 @@ import os
 import subprocess
 import sys
 
-from app.commands.run import open_window
+from app.runs import open_window
 
 ENV = dict(os.environ, SDL_VIDEODRIVER="dummy", SDL_AUDIODRIVER="dummy", PYTHONPATH=os.getcwd())
 

@@ -7,8 +7,8 @@ import math
 
 import pytest
 
-from app.commands.run import fly_run, open_window
 from app.loop import SinkBase
+from app.runs import Rig, RunSpec, fly, open_window
 from io_devices.keyboard import KeyboardSource, MouseSource
 from io_devices.sdl import EventPump
 
@@ -75,10 +75,8 @@ def test_escape_stops_the_run(cfg):
     from pilot_models.model_pilot import ModelPilot
 
     c = cfg.replace(**{"display.score_seconds": 0.0, "display.width": 320, "display.height": 180})
-    w = open_window(c)
-    try:
-        out = fly_run(c, ModelPilot(c), w, sinks=[PressEsc(10)], duration_s=2.0)
-    finally:
-        w.close()
+    spec = RunSpec(c, input="model", realtime=True, window=True, duration_s=2.0)
+    with Rig(window=open_window(c)) as rig:
+        out = fly(spec, rig, source=ModelPilot(c), sinks=[PressEsc(10)])
     assert not out.complete and out.reason == "stopped by operator"
     assert out.ticks == 11  # posted at tick 10 by a later sink; the pump of tick 11 sees it

@@ -11,9 +11,10 @@ import sys
 import numpy as np
 import pytest
 
-from app.commands.run import fly_run, open_window
 from app.errors import UsageError
 from app.loop import SinkBase
+from app.runs import Rig, RunSpec, open_window
+from app.runs import fly as fly_run
 from io_devices.joystick import JoystickSource, list_joysticks
 from io_devices.sdl_virtual import VirtualJoystick, axis_to_raw
 from plant import channels as ch
@@ -56,8 +57,10 @@ def stick():
 
 
 def fly(cfg, source, window, seconds=0.6, **kw):
+    """A lab run (wall clock, the window) of ``source`` with a capture of its stick."""
     cap = kw.pop("capture", None) or Capture()
-    out = fly_run(cfg, source, window, sinks=[cap], duration_s=seconds, **kw)
+    spec = RunSpec(cfg, input=source.kind, realtime=True, window=True, duration_s=seconds, **kw)
+    out = fly_run(spec, Rig(window=window), source=source, sinks=[cap])
     return out, np.array(cap.stick)
 
 
@@ -113,7 +116,8 @@ def test_unplug_mid_run_aborts_and_replug_works(lab_cfg, window, stick):
     stick.set_axis(0, 0.5)
     src = JoystickSource(lab_cfg, index=stick.device_index)
     cap = Capture(at=15, action=stick.detach)
-    out = fly_run(lab_cfg, src, window, sinks=[cap], duration_s=1.0)
+    spec = RunSpec(lab_cfg, input="joystick", realtime=True, window=True, duration_s=1.0)
+    out = fly_run(spec, Rig(window=window), source=src, sinks=[cap])
     assert not out.complete
     assert out.reason == "joystick lost"
     assert 15 < out.ticks < 20

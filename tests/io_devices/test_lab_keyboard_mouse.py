@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-import app.commands.run as run_cmd
+import app.runs as runs
 from app.cli import main
 from app.loop import SinkBase
 from io_devices.sdl import init_pygame
@@ -72,12 +72,12 @@ class PostAt(SinkBase):
 def lrsim_run(monkeypatch, tmp_path, args: list[str], script: dict[int, list], config: str):
     """``lrsim run ARGS --record F --json`` in this process, with ``script`` posted at its
     ticks (one extra sink after the display and the recorder); returns (JSON, stick)."""
-    orig = run_cmd.fly_run
+    orig = runs.fly
 
-    def fly_run(*a, sinks=(), **kw):
+    def fly(*a, sinks=(), **kw):
         return orig(*a, sinks=[*sinks, PostAt(script)], **kw)
 
-    monkeypatch.setattr(run_cmd, "fly_run", fly_run)
+    monkeypatch.setattr(runs, "fly", fly)
     cfgfile = tmp_path / "lab.yaml"
     cfgfile.write_text(config)
     rec = tmp_path / "run.lrrun"
@@ -194,7 +194,7 @@ def test_key_held_before_the_source_listens(cfg, monkeypatch, quiet_queue):
     source starts from the keys SDL holds down. Posted events cannot set SDL's key state, so
     ``key.get_pressed`` stands in for it: the right arrow is down until the tick its key-up
     is queued (as SDL updates its state when it queues the event)."""
-    from app.commands.run import fly_run, open_window
+    from app.runs import Rig, RunSpec, fly, open_window
     from io_devices.keyboard import KeyboardSource
 
     pg = init_pygame()
@@ -213,7 +213,8 @@ def test_key_held_before_the_source_listens(cfg, monkeypatch, quiet_queue):
                     monkeypatch.setattr(pg.key, "get_pressed", real)
                 super().on_frame(k, frame)
 
-        out = fly_run(c, src, w, sinks=[Keep({9: [key(False, "K_RIGHT")]})], duration_s=0.3)
+        spec = RunSpec(c, input="keyboard", realtime=True, window=True, duration_s=0.3)
+        out = fly(spec, Rig(window=w), source=src, sinks=[Keep({9: [key(False, "K_RIGHT")]})])
     finally:
         w.close()
     assert out.complete

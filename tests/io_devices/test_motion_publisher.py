@@ -15,12 +15,12 @@ from motion_setup import free_port
 
 from app.clock import SimClock
 from app.loop import run
-from io_devices.motion import MotionPublisher, disturbance_rate, disturbance_rate_terms
+from io_devices.motion import MotionPublisher
 from io_devices.motion_protocol import Envelope, Message, decode
 from pilot_models.batch import simulate
 from pilot_models.model_pilot import ModelPilot
 from plant import channels as ch
-from plant.task import disturbance
+from plant.task import disturbance, disturbance_rate, disturbance_rate_terms
 
 
 def test_disturbance_rate_is_the_derivative_of_the_disturbance(cfg) -> None:

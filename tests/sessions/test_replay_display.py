@@ -11,9 +11,9 @@ import pytest
 
 from app.cli import main as cli
 from app.clock import SimClock
-from app.commands.replay import time_bar, watch, watch_config
-from app.commands.run import open_window
+from app.display import time_bar
 from app.loop import SinkBase, run
+from app.runs import Rig, RunSpec, fly, open_window, watch_config
 from pilot_models.model_pilot import ModelPilot
 from scenes import timebar
 from scenes.canvas import RecordingCanvas
@@ -137,9 +137,9 @@ def check_replay_shots(run_file, lab_yaml, scene: str, shots, files, ticks, spee
     import pygame
 
     from app.config import load_config
-    from app.timeline import Timeline
     from io_devices.sdl import init_pygame
     from plant import channels as ch
+    from plant.timeline import Timeline
     from scenes import make_scene, outside
     from scenes.canvas import SurfaceCanvas
     from scenes.timebar import Overlaid
@@ -186,11 +186,10 @@ def test_esc_stops_the_replay(short_run, cfg):
                            "display.score_seconds": 0.0})
     wcfg = watch_config(d, local)
     assert wcfg.target == d.config.target and wcfg.display == local.display
-    window = open_window(wcfg)
-    try:
-        out = watch(d, wcfg, window, speed=10.0, sinks=[EscAt(40)])
-    finally:
-        window.close()
+    spec = RunSpec(wcfg, input="replay", replay=d, realtime=True, speed=10.0, window=True,
+                   time_bar=True)
+    with Rig(window=open_window(wcfg)) as rig:
+        out = fly(spec, rig, sinks=[EscAt(40)])
     # Esc is pressed after the display sink drew and pumped tick 40; at x10 it draws (and
     # pumps) every 10th tick, so it hears Esc at tick 50 and the run stops there
     assert not out.complete and out.reason == "stopped by operator" and out.ticks == 50

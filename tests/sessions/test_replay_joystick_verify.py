@@ -1,5 +1,5 @@
 """replay --verify on a run flown with a real SDL device: an SDL virtual joystick moved
-during a lab run (``fly_run``: wall clock, window, display sink) and recorded; the file
+during a lab run (``app.runs.fly``: wall clock, window, display sink) and recorded; the file
 verifies bit for bit, and fails at the tick where a sample was altered."""
 
 from __future__ import annotations
@@ -10,12 +10,11 @@ import numpy as np
 import pytest
 
 from app.cli import main as cli
-from app.commands.run import fly_run, open_window
 from app.loop import SinkBase
+from app.runs import Rig, RunSpec, fly, open_window, verify
 from io_devices.joystick import JoystickSource
 from io_devices.sdl_virtual import VirtualJoystick, axis_to_raw
 from sessions.recorder import Recorder
-from sessions.replay import verify
 from sessions.runfile import read_run
 
 DEG17 = math.radians(17.0)
@@ -45,7 +44,8 @@ def joystick_run(tmp_path_factory, cfg):
     try:
         stick.set_axis(0, 0.0)
         src = JoystickSource(lab, index=stick.device_index, axis=0)
-        out = fly_run(lab, src, window, sinks=[Mover(stick), Recorder(path)], duration_s=1.5)
+        spec = RunSpec(lab, input="joystick", realtime=True, window=True, duration_s=1.5)
+        out = fly(spec, Rig(window=window), source=src, sinks=[Mover(stick), Recorder(path)])
     finally:
         window.close()
         stick.detach()

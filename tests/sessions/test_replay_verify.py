@@ -10,8 +10,9 @@ import numpy as np
 from app.cli import main as cli
 from app.clock import SimClock
 from app.loop import run
+from app.runs import verify
 from sessions.recorder import Recorder
-from sessions.replay import ReplaySource, verify
+from sessions.replay import ReplaySource
 from sessions.runfile import read_run
 
 

@@ -6,7 +6,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from app.config import Config
+from plant.config import PlantConfig
+from plant.measures import measurement_start_tick
 
 
 @dataclass(frozen=True)
@@ -19,7 +20,7 @@ class Timeline:
     countdown_s: float
 
     @classmethod
-    def from_config(cls, cfg: Config, duration_s: float | None = None) -> Timeline:
+    def from_config(cls, cfg: PlantConfig, duration_s: float | None = None) -> Timeline:
         return cls(
             rate_hz=cfg.timing.rate_hz,
             n_ticks=cfg.timing.ticks(duration_s),
@@ -39,7 +40,7 @@ class Timeline:
 
     @property
     def measurement_start_tick(self) -> int:
-        return min(self.n_ticks, int(round(self.measurement_start_s * self.rate_hz)))
+        return measurement_start_tick(self.measurement_start_s, self.rate_hz, self.n_ticks)
 
     def tick_of(self, t: float) -> int:
         return int(round(t * self.rate_hz))
