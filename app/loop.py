@@ -23,7 +23,7 @@ import numpy as np
 
 from plant import channels as ch
 from plant.helicopter import Plant, tick_rows_impl
-from plant.measures import WindowMeasures
+from plant.measures import WindowMeasures, block_ticks
 from plant.protocols import (  # noqa: F401 - the protocols, re-exported for the app
     Clock,
     Outcome,
@@ -116,7 +116,7 @@ def run(
     plant = plant or Plant.from_config(config)
     score = ScoreKeeper()
     all_sinks: list[Sink] = [score, *sinks]
-    b = max(1, int(round(config.timing.block_s * timeline.rate_hz)))
+    b = block_ticks(config.timing.block_s, timeline.rate_hz)
     rows = np.zeros((b, ch.N_CHANNELS))
     warm_up(plant, source, rows)
     source.reset(seed)

@@ -32,8 +32,6 @@ _REM_C = 27  # 1 value (K_n w^3)
 _Q_LEN = 28
 Q_REMNANT = _REM  # index of the remnant on/off flag
 
-MODELS = ("FB", "RFF", "LFF", "RLFF")
-
 
 def delay_ticks(tau_s: float, rate_hz: float, key: str) -> int:
     """A delay as whole ticks; anything else is a configuration error (SPEC §6)."""
@@ -182,6 +180,7 @@ class ModelPilot:
 
     kind = "model"
     channels: tuple[str, ...] = ("remnant",)
+    within_travel = False  # the wanted deflection may pass the stop: the plant clamps it
 
     def __init__(self, cfg: PilotConfig, model: str | None = None, remnant: bool | None = None):
         self.model = cfg.pilot.model if model is None else model

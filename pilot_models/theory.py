@@ -23,8 +23,6 @@ from pilot_models.arx import ArxModel
 from pilot_models.config import PilotConfig
 from plant.errors import ConfigError
 
-MODELS = ("FB", "RFF", "LFF", "RLFF")
-
 
 @dataclass(frozen=True)
 class PilotParameters:
@@ -151,7 +149,6 @@ def mismatch(estimate: np.ndarray, theory: np.ndarray) -> tuple[float, float]:
 
 
 __all__ = [
-    "MODELS",
     "PilotParameters",
     "arx_responses",
     "frequency_grid",

@@ -25,7 +25,12 @@ class WindowMeasures:
         skip = self.start_tick - k0
         if skip >= len(e_y):
             return
-        e = e_y[max(0, skip) :]
+        self.add_samples(e_y[max(0, skip) :])
+
+    def add_samples(self, e: np.ndarray) -> None:
+        """Samples that lie in the window."""
+        if not len(e):
+            return
         self.sum_sq += float(np.dot(e, e))
         self.n += len(e)
         m = float(np.max(np.abs(e)))
@@ -44,15 +49,20 @@ class WindowMeasures:
 
 
 def window_measures(e_y: np.ndarray, start_tick: int, *, finite_only: bool = False) -> dict:
-    """The measures of a whole run's e_y (``finite_only``: leave out the NaN of ticks a torn
-    or damaged file does not hold)."""
+    """The measures of a whole run's e_y (tick 0 first; ``finite_only``: leave out the NaN of
+    ticks a torn or damaged file lacks). The sums are taken in one piece, not block by block
+    as in the loop, so they may differ from the run's own in the last bit (1e-16)."""
     e = np.asarray(e_y, dtype=np.float64)[max(0, int(start_tick)) :]
     if finite_only:
         e = e[np.isfinite(e)]
     m = WindowMeasures(0)
-    if e.size:
-        m.add(0, e)
+    m.add_samples(e)
     return m.result()
+
+
+def block_ticks(block_s: float, rate_hz: float) -> int:
+    """The loop's block length in ticks (``timing.block_s``)."""
+    return max(1, int(round(block_s * rate_hz)))
 
 
 def measurement_start_tick(measurement_start_s: float, rate_hz: float, n_ticks: int) -> int:

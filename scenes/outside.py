@@ -217,6 +217,10 @@ class OutsideScene:
         return h0, n, ground + [0.0] + sky
 
     def draw(self, canvas: Canvas, state: SceneState) -> None:
+        if not (math.isfinite(state.phi) and math.isfinite(state.y)
+                and math.isfinite(state.f_t)):
+            canvas.fill((0, 0, 0))  # a diverged state has no picture: a blank screen, no crash
+            return
         h0, n, edges = self.strip_edges(state.phi)
         canvas.strips(h0, n, edges, self._strip_colors)
         self._hills(canvas, state)

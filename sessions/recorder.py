@@ -23,6 +23,7 @@ import numpy as np
 
 from plant import channels as ch
 from plant.errors import UsageError
+from plant.measures import block_ticks
 from plant.protocols import Outcome, RunAborted, RunInfo, SinkBase
 from sessions.files import fsync_dir
 from sessions.runfile import block_record, make_header, packb, utc_now
@@ -104,7 +105,7 @@ class Recorder(SinkBase):
         self._index = 0
         # A ring of block slots (the whole run, up to queue_blocks), touched now so that a
         # block never pays for fresh memory; the writer is never lapped (on_block waits).
-        b = max(1, int(round(run.config.timing.block_s * run.timeline.rate_hz)))
+        b = block_ticks(run.config.timing.block_s, run.timeline.rate_hz)
         slots = max(4, min(self._limit, -(-run.timeline.n_ticks // b)) + 2)
         self._ring = np.ones((slots, b, ch.N_CHANNELS))
         self._slots = list(self._ring)  # one view per slot, made once

@@ -88,8 +88,37 @@ def load_run(path: str | Path) -> RunSignals:
         rate_hz=rate, start=start, complete=bool(run.complete),
         kind=kind if kind in ("training", "measurement") else "measurement",
         number=number if isinstance(number, int) and not isinstance(number, bool) else None,
-        meta={"run": info, "path": str(p), "notes": list(getattr(run, "notes", []) or [])},
+        meta={"run": info, "path": str(p), "notes": list(getattr(run, "notes", []) or []),
+              "pilot_sets": _recorded_sets(run.header)},
     )
+
+
+def _recorded_sets(header: dict) -> dict:
+    """The pilot sets a run's header config holds (a set a user's YAML defined is there)."""
+    try:
+        sets = header["config"]["pilot"]["sets"]
+    except (KeyError, TypeError):
+        return {}
+    return sets if isinstance(sets, dict) else {}
+
+
+def with_recorded_sets(cfg: Config, runs: Sequence[RunSignals]) -> Config:
+    """``cfg`` with every pilot set the runs were recorded with added (the config's own win
+    on a name clash): the report draws the theory of every set, built-in or user-defined."""
+    import dataclasses
+
+    from pilot_models.config import FeedforwardSet
+
+    sets = dict(cfg.pilot.sets)
+    for r in runs:
+        for name, v in (r.meta.get("pilot_sets") or {}).items():
+            if name in sets or not isinstance(v, dict):
+                continue
+            try:
+                sets[name] = FeedforwardSet(float(v["K_t_y"]), float(v["K_t_phi"]))
+            except (KeyError, TypeError, ValueError):
+                continue
+    return dataclasses.replace(cfg, pilot=dataclasses.replace(cfg.pilot, sets=sets))
 
 
 def check_fit_length(run: RunSignals, n_params: int, max_lag: int) -> None:
@@ -218,7 +247,8 @@ def analyze_runs(
         frf.append(th.arx_responses(m, w)[2])
     frf = np.array(frf)
     mean = frf.mean(axis=0)
-    theory = {mdl: th.theory_for(cfg, w, mdl) for mdl in th.MODELS if mdl in cfg.pilot.sets}
+    cfg = with_recorded_sets(cfg, runs)
+    theory = {mdl: th.theory_for(cfg, w, mdl) for mdl in cfg.pilot.sets}
     ref = theory.get("FB", mean)
     out["fits"] = fits
     out["vaf_mean"] = float(np.mean([f["vaf"] if f["vaf"] is not None else -np.inf

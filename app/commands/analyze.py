@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 
+from app.commands.common import add_config_arg
 from app.commands.identify import _nk, _order
 
 
@@ -24,12 +25,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="input delays in ticks for every run (default: searched per run)")
     p.add_argument("--max-order", type=_order, default=8,
                    help="order search over n_a, n_b = 1..N (default 8)")
+    add_config_arg(p)
     p.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
     p.set_defaults(func=main)
 
 
 def main(args: argparse.Namespace) -> int:
-    from app.commands.common import print_json
+    from app.commands.common import config_from_args, print_json
     from app.errors import UsageError
     from sessions.report import analyze_runs, load_folder, write_report
 
@@ -38,7 +40,7 @@ def main(args: argparse.Namespace) -> int:
     if args.max_order < 1:
         raise UsageError("--max-order must be at least 1")
     runs = load_folder(args.folder)
-    res = analyze_runs(runs, na=args.na, nb=args.nb, nk=args.nk,
+    res = analyze_runs(runs, config_from_args(args), na=args.na, nb=args.nb, nk=args.nk,
                        orders=range(1, args.max_order + 1))
     paths = write_report(res, args.out, title=f"lrsim analysis of {args.folder}")
     summary = {

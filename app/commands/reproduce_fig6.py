@@ -8,7 +8,6 @@ import sys
 from pathlib import Path
 
 HELP = "Fig. 6: max|e_y| of FB, RFF, LFF, RLFF vs disturbance level (CSV + PNG)"
-MODELS = ("FB", "RFF", "LFF", "RLFF")
 #: The paper's numbers at K_dphi = 4 deg (text of the Performance Simulations section).
 PAPER_AT_4 = {"FB": 3.0, "RLFF": 0.26}
 
@@ -26,12 +25,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def sweep(cfg, levels, progress=None) -> dict[str, list[float]]:
     """max|e_y| (m) over the measurement window for each model and disturbance level."""
     from pilot_models.batch import metrics, simulate
+    from pilot_models.config import pilot_sets
 
-    table: dict[str, list[float]] = {m: [] for m in MODELS}
-    total = len(levels) * len(MODELS)
+    table: dict[str, list[float]] = {m: [] for m in pilot_sets(cfg)}
+    total = len(levels) * len(table)
     done = 0
     for level in levels:
-        for m in MODELS:
+        for m in table:
             frames = simulate(cfg, m, remnant=False, gain=level)
             table[m].append(metrics(frames, cfg)["max_ey_m"])
             done += 1
@@ -52,9 +52,9 @@ def _bar(done: int, total: int) -> None:
 
 
 def write_csv(path: Path, levels, table) -> None:
-    lines = ["disturbance_std_deg," + ",".join(MODELS)]
+    lines = ["disturbance_std_deg," + ",".join(table)]
     for i, level in enumerate(levels):
-        lines.append(f"{level:g}," + ",".join(f"{table[m][i]:.6f}" for m in MODELS))
+        lines.append(f"{level:g}," + ",".join(f"{table[m][i]:.6f}" for m in table))
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
 
 
@@ -66,8 +66,8 @@ def plot(path: Path, levels, table) -> None:
 
     fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=110)
     styles = {"FB": "o-", "RFF": "s--", "LFF": "^-.", "RLFF": "D-"}
-    for m in MODELS:
-        ax.plot(levels, table[m], styles[m], ms=3.5, lw=1.4, label=m)
+    for m in table:  # Table 1's sets in the paper's styles, any other set plain
+        ax.plot(levels, table[m], styles.get(m, ".-"), ms=3.5, lw=1.4, label=m)
     ax.plot(
         [4.0] * len(PAPER_AT_4),
         list(PAPER_AT_4.values()),
@@ -97,14 +97,16 @@ def main(args: argparse.Namespace) -> int:
     cfg = config_from_args(args)
     n = int(round(args.max / args.step))
     levels = [round(i * args.step, 10) for i in range(n + 1)]
-    print(f"Fig. 6: {len(levels)} disturbance levels x {len(MODELS)} models, no remnant",
-          file=sys.stderr)
+    from pilot_models.config import pilot_sets
+
+    print(f"Fig. 6: {len(levels)} disturbance levels x {len(pilot_sets(cfg))} models, "
+          "no remnant", file=sys.stderr)
     table = sweep(cfg, levels, _bar)
     write_csv(out / "fig6.csv", levels, table)
     print("max|e_y| [m] over the measurement window")
-    print(f"{'std [deg]':>9}  " + "  ".join(f"{m:>8}" for m in MODELS))
+    print(f"{'std [deg]':>9}  " + "  ".join(f"{m:>8}" for m in table))
     for i, level in enumerate(levels):
-        print(f"{level:9.2f}  " + "  ".join(f"{table[m][i]:8.4f}" for m in MODELS))
+        print(f"{level:9.2f}  " + "  ".join(f"{table[m][i]:8.4f}" for m in table))
     if not args.no_plot:
         plot(out / "fig6.png", levels, table)
     if 4.0 in levels:

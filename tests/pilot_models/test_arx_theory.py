@@ -10,6 +10,7 @@ import pytest
 from pilot_models import theory as th
 from pilot_models.arx import ArxData, choose_delays
 from pilot_models.batch import simulate
+from pilot_models.config import DEFAULT_SETS
 from plant import channels as ch
 
 
@@ -25,7 +26,7 @@ def test_eq19_by_hand_at_two_rad_per_second(cfg):
     assert th.theory_for(cfg, np.array([w]), "RLFF")[0] == pytest.approx(rlff, rel=1e-12)
     # the literal numbers: |Y_FB(2j)| = 2.5 * 0.15 * sqrt(5) * 144 / |140 + 9.6j|
     assert abs(fb) == pytest.approx(2.5 * 0.15 * 5**0.5 * 144 / abs(140 + 9.6j), rel=1e-12)
-    for model in th.MODELS:
+    for model in DEFAULT_SETS:
         p = th.PilotParameters.from_config(cfg, model)
         y_ft, y_ey = th.theory_parts(np.array([0.5, w, 7.0]), p)
         assert np.allclose(y_ft + y_ey, th.theory_ft_ey(np.array([0.5, w, 7.0]), p))
