@@ -29,7 +29,7 @@ from typing import IO, Any
 
 from io_devices.bridge_core import AXES, BridgeCore, CoreSettings, TickOut
 from io_devices.bridge_rescue import LastResortFade
-from io_devices.motion_protocol import Envelope, Rejected, StreamValidator
+from io_devices.motion_protocol import Rejected, StreamValidator
 from io_devices.platforms import DATAGRAM, make_platform
 from plant.errors import UsageError
 
@@ -129,7 +129,7 @@ class BridgeProcess:
         self.settings = CoreSettings.from_config(b)
         self.core = BridgeCore(self.settings)
         self.validator = StreamValidator(
-            Envelope.from_config(b.envelope),
+            b.envelope,
             max_bytes=b.max_message_bytes,
             stale_ns=int(b.stale_ms * 1e6),
             max_age_ns=int(b.max_age_ms * 1e6),

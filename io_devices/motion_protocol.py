@@ -15,10 +15,11 @@ old one has been silent for the stale gap, and the age from ``stamp_ns``.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import msgpack
+
+from io_devices.config import Envelope  # the bridge.envelope section: plausible values
 
 VERSION = 1
 MODES = ("run", "hold", "end")
@@ -49,21 +50,6 @@ class Rejected(NamedTuple):
 
     reason: str
     detail: str = ""
-
-
-@dataclass(frozen=True)
-class Envelope:
-    """Largest plausible absolute values; beyond them a message is junk, not a big command."""
-
-    roll: float = 1.0
-    lateral: float = 10.0
-    roll_rate: float = 10.0
-    lateral_vel: float = 20.0
-    lateral_acc: float = 50.0
-
-    @classmethod
-    def from_config(cls, env) -> Envelope:
-        return cls(env.roll, env.lateral, env.roll_rate, env.lateral_vel, env.lateral_acc)
 
 
 def encode(msg: Message | dict) -> bytes:

@@ -4,19 +4,12 @@ from __future__ import annotations
 
 import argparse
 
-from app.commands.common import (
-    add_config_arg,
-    add_motion_arg,
-    add_pilot_arg,
-    add_rt_priority_arg,
-    check_rt_priority,
-    config_from_args,
-)
+from app.commands import common
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("headless", help="fly one run with a model pilot, no display")
-    add_pilot_arg(p)
+    common.add_pilot_arg(p)
     p.add_argument(
         "--disturbance-std",
         type=float,
@@ -41,19 +34,18 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="pace the run on the wall clock at the tick rate (as the lab does), not as fast as "
         "possible; prints the tick timing",
     )
-    add_rt_priority_arg(p, "with --realtime: ")
+    common.add_rt_priority_arg(p, "with --realtime: ")
     p.add_argument(
         "--record", metavar="PATH", default=None,
         help="record the run to this .lrrun file (never overwrites an existing file)",
     )
-    add_motion_arg(p)
-    add_config_arg(p)
+    common.add_motion_arg(p)
+    common.add_config_arg(p)
     p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
     p.set_defaults(func=main)
 
 
 def main(args: argparse.Namespace) -> int:
-    from app.commands.common import check_pilot
     from app.errors import UsageError
     from app.runs import RunSpec, fly, print_summary, summary
 
@@ -61,8 +53,8 @@ def main(args: argparse.Namespace) -> int:
         raise UsageError(f"--disturbance-std {args.disturbance_std}: must be within 0..90 deg")
     if args.duration is not None and not (0.0 < args.duration <= 24 * 3600):
         raise UsageError(f"--duration {args.duration}: must be > 0 s and at most a day")
-    check_rt_priority(args.rt_priority)
-    cfg = config_from_args(
+    common.check_rt_priority(args.rt_priority)
+    cfg = common.config_from_args(
         args,
         **{
             "disturbance.gain": args.disturbance_std,
@@ -70,7 +62,7 @@ def main(args: argparse.Namespace) -> int:
             "timing.duration_s": args.duration,
         },
     )
-    check_pilot(cfg, args.pilot)
+    common.check_pilot(cfg, args.pilot)
     if args.pilot is not None:
         cfg = cfg.replace(**{"pilot.model": args.pilot})
     spec = RunSpec(cfg, input="model", seed=args.seed, realtime=args.realtime,

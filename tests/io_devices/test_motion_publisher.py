@@ -4,6 +4,7 @@ roll rate."""
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
 
@@ -33,39 +34,46 @@ def test_disturbance_rate_is_the_derivative_of_the_disturbance(cfg) -> None:
     assert np.max(np.abs(exact)) > 0.1  # rad/s: not trivially zero
 
 
-def test_stream_of_a_run_matches_the_frames(cfg) -> None:
-    cfg = cfg.replace(**{"motion.send_hwm": 1000})
-    port = free_port()
+@contextlib.contextmanager
+def receiving(port: int, expect: int):
+    """A SUB socket bound on ``port`` and a receiving thread, like the bridge's loop (a SUB
+    socket attaches a new connection, and sends its subscription, only while its owner calls
+    into it); yields the list the messages arrive in (up to ``expect``, 10 s at most)."""
     ctx = zmq.Context()
     sub = ctx.socket(zmq.SUB)
     sub.setsockopt(zmq.SUBSCRIBE, b"")
     sub.setsockopt(zmq.LINGER, 0)
     sub.bind(f"tcp://127.0.0.1:{port}")
     msgs: list[bytes] = []
-    # a receiving thread, like the bridge's loop: a SUB socket attaches a new connection (and
-    # sends its subscription) only while its owner calls into it
     done = threading.Event()
 
     def receive() -> None:
         deadline = time.monotonic() + 10.0
-        while not done.is_set() and time.monotonic() < deadline and len(msgs) < 52:
+        while not done.is_set() and time.monotonic() < deadline and len(msgs) < expect:
             if sub.poll(5):
                 msgs.append(sub.recv())
 
     th = threading.Thread(target=receive)
     th.start()
     try:
+        yield msgs
+        th.join(10.0)
+    finally:
+        done.set()
+        th.join(10.0)
+        ctx.destroy(linger=0)
+
+
+def test_stream_of_a_run_matches_the_frames(cfg) -> None:
+    cfg = cfg.replace(**{"motion.send_hwm": 1000})
+    port = free_port()
+    with receiving(port, 52) as msgs:
         pub = MotionPublisher(f"tcp://127.0.0.1:{port}", cfg)
         out = run(cfg, SimClock(100.0), ModelPilot(cfg), [pub], seed=3, duration_s=0.5)
         # the run's stats are taken before the sinks close, i.e. before the "end" message
         assert out.timing["motion_sent"] == 51 and out.timing["motion_dropped"] == 0
         assert pub.sent == 52
         assert out.timing["motion_connected"] is True
-        th.join(10.0)
-    finally:
-        done.set()
-        th.join(10.0)
-        ctx.destroy(linger=0)
     decoded = [decode(m, Envelope()) for m in msgs]
     assert all(isinstance(m, Message) for m in decoded)
     assert [m.mode for m in decoded] == ["hold"] + ["run"] * 50 + ["end"]
@@ -123,33 +131,12 @@ def test_bench_motion_runs_and_reports_both_alternatives(capsys) -> None:
 def test_a_persistent_stream_spans_runs_with_holds_between(cfg) -> None:
     cfg = cfg.replace(**{"motion.send_hwm": 1000})
     port = free_port()
-    ctx = zmq.Context()
-    sub = ctx.socket(zmq.SUB)
-    sub.setsockopt(zmq.SUBSCRIBE, b"")
-    sub.setsockopt(zmq.LINGER, 0)
-    sub.bind(f"tcp://127.0.0.1:{port}")
-    msgs: list[bytes] = []
-    done = threading.Event()
-
-    def receive() -> None:
-        deadline = time.monotonic() + 10.0
-        while not done.is_set() and time.monotonic() < deadline and len(msgs) < 46:
-            if sub.poll(5):
-                msgs.append(sub.recv())
-
-    th = threading.Thread(target=receive)
-    th.start()
-    try:
+    with receiving(port, 46) as msgs:
         pub = MotionPublisher(f"tcp://127.0.0.1:{port}", cfg, persistent=True)
         for seed in (0, 1):
             run(cfg, SimClock(100.0), ModelPilot(cfg), [pub], seed=seed, duration_s=0.2)
         pub.hold()
         pub.shutdown()
-        th.join(10.0)
-    finally:
-        done.set()
-        th.join(10.0)
-        ctx.destroy(linger=0)
     decoded = [decode(m, Envelope()) for m in msgs]
     run_ = ["hold"] + ["run"] * 20 + ["hold"]
     assert [m.mode for m in decoded] == run_ + run_ + ["hold", "end"]
