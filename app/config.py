@@ -128,6 +128,9 @@ class Remnant:
     K_n: float = field(default=0.2, metadata=_rng(0.0))
     omega_n: float = field(default=12.7, metadata=_pos())
     zeta_n: float = field(default=0.26, metadata=_pos())
+    # spectral density of the white noise w (rad^2 s, two-sided): variance per tick is
+    # intensity / dt, whatever the tick rate (SPEC §7, pilot_models/remnant.py)
+    intensity: float = field(default=0.02464, metadata=_rng(0.0))
 
 
 @dataclass(frozen=True)

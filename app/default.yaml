@@ -51,6 +51,9 @@ remnant:                  # SPEC §7, Eq. 20
   K_n: 0.2
   omega_n: 12.7           # rad/s
   zeta_n: 0.26
+  intensity: 0.02464      # rad^2 s: spectral density of the white noise w, variance per tick
+                          # = intensity / dt; calibrated (python -m pilot_models.remnant) so
+                          # that var(n)/var(u) = 15 % on average over the four models at 4 deg
 
 input:                    # lab inputs (joystick, keyboard, mouse)
   joystick: 0

@@ -9,7 +9,9 @@ The feedforward uses the target's analytic derivatives (the target is memorised)
 acts on all of phi_t, so it needs the derivative of the delayed lateral feedback,
 K_e_y (T_e_y e_y'' + e_y') with e_y' = f_t' - y' and e_y'' = f_t'' - y''. Delays are whole
 ticks (ring buffers); H_nms and H_n are discretised exactly for an input held over a tick,
-their output at t_k being the filter state at t_k.
+their output at t_k being the filter state at t_k. The remnant's white noise has the spectral
+density ``remnant.intensity``: each tick's draw has variance intensity / dt
+(``pilot_models.remnant``).
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 
 from app.config import Config, ConfigError
+from pilot_models.remnant import noise_std
 from plant import channels as ch
 from plant.jit import njit
 from plant.lti import remnant_filter, second_order, zoh
@@ -73,7 +76,8 @@ def pack_pilot(cfg: Config, model: str | None = None, remnant: bool | None = Non
     a, b, c = remnant_filter(r.K_n, r.omega_n, r.zeta_n)
     ad, bd = zoh(a, b, dt)
     q[_REM_A : _REM_A + 9] = ad.ravel()
-    q[_REM_B : _REM_B + 3] = bd.ravel()
+    # the per-tick draw is N(0, 1); its std for the configured spectral density goes into B
+    q[_REM_B : _REM_B + 3] = bd.ravel() * noise_std(r.intensity, dt)
     q[_REM_C] = c[0, 0]
     return q
 

@@ -155,6 +155,19 @@ def block_record(index: int, tick0: int, columns: dict[str, np.ndarray]) -> dict
 # --------------------------------------------------------------------------- reading
 
 
+def upgrade_config(tree: dict, cfg):
+    """The Config of a header written by an older lrsim, meaning what it meant then.
+
+    ``remnant.intensity`` (SPEC §7): before it existed, the remnant's white noise was drawn
+    with unit variance per tick. Variance per tick is now intensity / dt, so a header
+    without the key gets intensity = 1 / rate_hz (= dt, the same float), for which the
+    per-tick std is exactly 1.0: old runs re-simulate bit for bit."""
+    rem = tree.get("remnant")
+    if not (isinstance(rem, dict) and "intensity" in rem):
+        cfg = cfg.replace(**{"remnant.intensity": 1.0 / cfg.timing.rate_hz})
+    return cfg
+
+
 @dataclass
 class RunData:
     """A run file as read: its records, the channels as arrays, and what was wrong with it.
@@ -204,7 +217,7 @@ class RunData:
         if not isinstance(tree, dict):
             raise RunFileError(f"{self.path}: the header has no config")
         try:
-            return from_dict(tree, f"{self.path} (header config)")
+            return upgrade_config(tree, from_dict(tree, f"{self.path} (header config)"))
         except ConfigError as exc:
             raise RunFileError(str(exc)) from None
 

@@ -15,6 +15,42 @@ from app.commands.common import (
 PILOTS = ("FB", "RFF", "LFF", "RLFF")
 
 
+def _remnant_share():
+    """A sink: var(remnant) / var(u) over the measurement window (SPEC §7), from the frame
+    blocks (pairwise-merged means and sums of squares, so a long run keeps no samples)."""
+    import numpy as np
+
+    from app.loop import SinkBase
+    from plant import channels as ch
+
+    class RemnantShare(SinkBase):
+        def start(self, run) -> None:
+            self.k0 = run.timeline.measurement_start_tick
+            self.n = 0
+            self.mean = np.zeros(2)
+            self.m2 = np.zeros(2)
+
+        def on_block(self, k0: int, rows) -> None:
+            x = rows[max(0, self.k0 - k0):][:, [ch.REMNANT, ch.U]]
+            m = len(x)
+            if m == 0:
+                return
+            mean = x.mean(axis=0)
+            m2 = ((x - mean) ** 2).sum(axis=0)
+            n = self.n + m
+            d = mean - self.mean
+            self.m2 = self.m2 + m2 + d * d * self.n * m / n
+            self.mean = self.mean + d * m / n
+            self.n = n
+
+        def ratio(self) -> float:
+            if self.n == 0 or self.m2[1] == 0.0:
+                return float("nan")
+            return float(self.m2[0] / self.m2[1])
+
+    return RemnantShare()
+
+
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("headless", help="fly one run with a model pilot, no display")
     p.add_argument("--pilot", choices=PILOTS, default=None, help="pilot model (default RLFF)")
@@ -79,7 +115,8 @@ def main(args: argparse.Namespace) -> int:
         },
     )
     source = ModelPilot(cfg)
-    sinks: list = []
+    share = _remnant_share()
+    sinks: list = [share]
     if args.motion is not None:
         from io_devices.motion import MotionPublisher
 
@@ -104,6 +141,8 @@ def main(args: argparse.Namespace) -> int:
         "disturbance_std_deg": cfg.disturbance.gain,
         "disturbance_std_actual_deg": cfg.disturbance.gain * cfg.disturbance.unit_std_deg,
         "remnant": source.remnant,
+        "remnant_intensity": cfg.remnant.intensity,
+        "var_remnant_over_var_u": share.ratio(),
         "seed": args.seed,
         "duration_s": cfg.timing.duration_s,
         "ticks": outcome.ticks,
@@ -129,6 +168,9 @@ def main(args: argparse.Namespace) -> int:
             f"  RMS(e_y) = {summary['rms_ey_m']:.4f} m   max|e_y| = {summary['max_ey_m']:.4f} m"
             f"   (window {cfg.timing.measurement_start_s:g}-{cfg.timing.duration_s:g} s)"
         )
+        if source.remnant:
+            print(f"  var(remnant)/var(u) = {summary['var_remnant_over_var_u']:.4f} over the window"
+                  f" (intensity {cfg.remnant.intensity:g} rad^2 s)")
         if args.realtime:
             print("  " + timing_line(outcome.timing))
     return 0 if outcome.complete else 1

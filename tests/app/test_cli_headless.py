@@ -45,6 +45,20 @@ def test_headless_remnant_seed_and_duration():
     assert human.returncode == 0 and "RMS(e_y)" in human.stdout and "LFF" in human.stdout
 
 
+def test_headless_json_reports_the_remnant_share(cfg):
+    """var_remnant_over_var_u: var(n)/var(u) over the measurement window, the same number
+    as the batch kernel's run of that seed; 0 without remnant."""
+    from pilot_models.remnant import window_ratio
+
+    r = lrsim("headless", "--pilot", "FB", "--seed", "4", "--json")
+    j = json.loads(r.stdout.strip().splitlines()[-1])
+    want = window_ratio(simulate(cfg, "FB", remnant=True, seed=4), cfg)
+    assert j["var_remnant_over_var_u"] == pytest.approx(want, rel=1e-9)
+    assert 0.1 < want < 0.25 and j["remnant_intensity"] == cfg.remnant.intensity
+    off = lrsim("headless", "--pilot", "FB", "--no-remnant", "--json")
+    assert json.loads(off.stdout.strip().splitlines()[-1])["var_remnant_over_var_u"] == 0.0
+
+
 @pytest.mark.parametrize(
     "args, text",
     [

@@ -62,7 +62,8 @@ def test_neuromuscular_filter_has_unit_gain(cfg):
 
 
 def test_remnant_variance_matches_discrete_lyapunov(cfg):
-    """var(n) of H_n driven by unit white noise held per tick equals the closed form."""
+    """var(n) of H_n driven by white noise held per tick (N(0, 1) draws, scaled in the
+    packed input vector) equals the closed form."""
     from scipy.linalg import solve_discrete_lyapunov
 
     q = pack_pilot(cfg, "FB", True)
@@ -82,7 +83,8 @@ def test_remnant_variance_matches_discrete_lyapunov(cfg):
 
 
 def test_remnant_share_of_u(cfg):
-    """SPEC §7: the remnant is roughly 10-15 % of var(u) (we get 8-11 % over the window)."""
+    """SPEC §7: the remnant is roughly 15 % of var(u) over the window (calibrated: the mean
+    over the four models is held in test_remnant_calibration.py)."""
     shares = []
     for model in ("FB", "RLFF"):
         f = simulate(cfg, model, remnant=True, seed=1)[500:]
