@@ -509,9 +509,12 @@ def choose_delays(
     nk_ey: range | list[int] | None = None,
     *,
     gain: float = PAIR_GAIN,
+    rank_unstable: bool = True,
 ) -> DelaySearch:
     """The delay rule (module docstring): a common delay by max simulated VAF among stable
-    models, replaced by the best separate pair only if that cuts 100 - VAF by ``gain``."""
+    models, replaced by the best separate pair only if that cuts 100 - VAF by ``gain``.
+    ``rank_unstable=False`` skips ranking the pairs when none is stable (searches that drop
+    unstable orders anyway); the smallest delays are then returned, unstable."""
     nb_ft, nb_ey = _pair(nb, "nb")
     ks_ft = np.asarray(list(range(NK_MAX + 1) if nk_ft is None else nk_ft), dtype=int)
     ks_ey = np.asarray(list(range(NK_MAX + 1) if nk_ey is None else nk_ey), dtype=int)
@@ -524,7 +527,7 @@ def choose_delays(
             if st[i, j]:
                 x = data.vaf_of(m.a, m.b_ft, m.b_ey, m.nk_ft, m.nk_ey)
                 v[i, j] = x if np.isfinite(x) else -np.inf
-    if not st.any():  # no stable pair: rank by VAF anyway (all will be poor)
+    if not st.any() and rank_unstable:  # no stable pair: rank by VAF anyway (all poor)
         for i, kf in enumerate(ks_ft):
             for j, ke in enumerate(ks_ey):
                 m = data.fit(na, (nb_ft, nb_ey), (int(kf), int(ke)), with_cov=False)

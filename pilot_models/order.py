@@ -15,6 +15,17 @@ The expensive part, a table of every (n_a, n_b) for every run, is computed once
 * BIC (``bic_rule``): the order with the smallest sum over runs of N ln(RSS/N) + p ln N among
   the orders where every run is stable (a one-step criterion: it will favour higher orders
   on long, smooth records than the simulation-VAF rule).
+* Plateau (``fit_path`` + ``plateau_rule``), for simulated data (Figs. 8-9): along the same
+  path up to (8, 8), every run fitted with its delays chosen by the delay rule *at that
+  order*; the chosen order is the first on the path (fewest free parameters) where every
+  run's model is stable and the mean VAF is within PLATEAU_PP percentage points of the
+  highest mean VAF of any such order on the path: where the VAF has stopped rising. The
+  paper's walk cannot be used on noise-free model data: there the VAF at low orders jumps
+  about (FB: 20.8 % at (2, 2), -395 % at (3, 2), 99.9998 % at (3, 3)), so stopping at the
+  first drop ends at (2, 2). The rule uses no theory: how close the chosen model comes to
+  Eq. 19 is a result, not a criterion. ``plateau_search`` fits the path order by order and
+  stops as soon as the choice is final: once the chosen order's mean VAF is itself within
+  PLATEAU_PP of 100 % (no VAF exceeds 100 %, so no later order can displace it).
 
 Delays: given (one pair for all runs, or one pair per run), or chosen per run by the delay
 rule of ``pilot_models.arx`` once, at ``delay_order`` (default the paper's n_a = 4, n_b = 3),
@@ -28,7 +39,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from pilot_models.arx import NK_MAX, ArxData, Record, choose_delays, schur_stable
+from pilot_models.arx import NK_MAX, ArxData, ArxModel, Record, choose_delays, schur_stable
+
+#: The plateau rule's tolerance (percentage points of mean VAF): see the module docstring.
+PLATEAU_PP = 0.1
 
 
 @dataclass
@@ -239,13 +253,141 @@ def bic_rule(table: OrderTable) -> Selection:
     return Selection("bic", int(table.na_values[i]), int(table.nb_values[j]))
 
 
+def path_orders(na_max: int = 8, nb_max: int = 8) -> list[tuple[int, int]]:
+    """The (n_a, n_b) of ``order_path`` for n_a in 1..na_max, n_b in 1..nb_max."""
+    na, nb = 1, 1
+    out = [(na, nb)]
+    while True:
+        if na <= nb and na < na_max:
+            na += 1
+        elif nb < nb_max:
+            nb += 1
+        elif na < na_max:
+            na += 1
+        else:
+            return out
+        out.append((na, nb))
+
+
+@dataclass
+class PathFit:
+    """Every run's model at one order of the path (delays by the delay rule at this order)."""
+
+    na: int
+    nb: int
+    models: list[ArxModel]
+
+    @property
+    def n_params(self) -> int:
+        return self.na + 2 * self.nb
+
+    @property
+    def all_stable(self) -> bool:
+        return all(m.stable for m in self.models)
+
+    @property
+    def mean_vaf(self) -> float:
+        v = [m.vaf for m in self.models]
+        return float(np.mean(v)) if np.all(np.isfinite(v)) else float("-inf")
+
+
+def _fit_order(records: Sequence[Record], na: int, nb: int, nk_max: int) -> list[ArxModel]:
+    """Every run at (na, nb), delays by the delay rule; where no delay pair is stable the
+    pairs are not ranked (such an order cannot be chosen)."""
+    ks = range(nk_max + 1)
+    return [choose_delays(d, na, nb, ks, ks, rank_unstable=False).model
+            for d in prepare(records, na, nb, nk_max)]
+
+
+def fit_path(
+    records: Sequence[Record],
+    na_max: int = 8,
+    nb_max: int = 8,
+    nk_max: int = NK_MAX,
+    progress=None,
+    orders: Sequence[tuple[int, int]] | None = None,
+) -> list[PathFit]:
+    """Each order of ``path_orders`` (or of ``orders``) fitted on every run, its delays
+    chosen by the delay rule of ``pilot_models.arx`` at that order (0..nk_max ticks)."""
+    orders = path_orders(na_max, nb_max) if orders is None else list(orders)
+    out = []
+    for i, (na, nb) in enumerate(orders):
+        out.append(PathFit(na, nb, _fit_order(records, na, nb, nk_max)))
+        if progress is not None:
+            progress(i + 1, len(orders))
+    return out
+
+
+def plateau_rule(fits: Sequence[PathFit], tol_pp: float = PLATEAU_PP) -> tuple[Selection, int]:
+    """The first fit on the path whose runs are all stable and whose mean VAF is within
+    ``tol_pp`` of the best such mean VAF (module docstring); its index into ``fits``. If no
+    order has every run stable, the one with the highest mean VAF is returned."""
+    ok = [k for k, f in enumerate(fits) if f.all_stable and np.isfinite(f.mean_vaf)]
+    if ok:
+        best = max(fits[k].mean_vaf for k in ok)
+        pick = next(k for k in ok if fits[k].mean_vaf >= best - tol_pp)
+    else:
+        pick = int(np.argmax([f.mean_vaf for f in fits]))
+    path = [
+        {"na": f.na, "nb": f.nb, "n_params": f.n_params, "mean_vaf": f.mean_vaf,
+         "all_stable": f.all_stable, "taken": k == pick}
+        for k, f in enumerate(fits)
+    ]
+    return Selection("plateau", fits[pick].na, fits[pick].nb, path), pick
+
+
+@dataclass
+class PlateauResult:
+    """What ``plateau_search`` found: the selection (its path: the orders fitted), every
+    fit, and the index of the chosen one."""
+
+    selection: Selection
+    fits: list[PathFit]
+    index: int
+
+    @property
+    def chosen(self) -> PathFit:
+        return self.fits[self.index]
+
+
+def plateau_search(
+    records: Sequence[Record],
+    na_max: int = 8,
+    nb_max: int = 8,
+    tol_pp: float = PLATEAU_PP,
+    nk_max: int = NK_MAX,
+    progress=None,
+) -> PlateauResult:
+    """``plateau_rule`` over ``fit_path``, fitting one order at a time and stopping once the
+    choice cannot change (module docstring)."""
+    orders = path_orders(na_max, nb_max)
+    fits: list[PathFit] = []
+    for i, (na, nb) in enumerate(orders):
+        fits.append(PathFit(na, nb, _fit_order(records, na, nb, nk_max)))
+        if progress is not None:
+            progress(i + 1, len(orders))
+        sel, k = plateau_rule(fits, tol_pp)
+        if fits[k].all_stable and fits[k].mean_vaf >= 100.0 - tol_pp:
+            break
+    if progress is not None and len(fits) < len(orders):
+        progress(len(orders), len(orders))
+    return PlateauResult(sel, fits, k)
+
+
 __all__ = [
     "OrderTable",
+    "PLATEAU_PP",
+    "PathFit",
+    "PlateauResult",
     "Selection",
     "bic_rule",
+    "fit_path",
     "order_path",
     "order_table",
     "paper_rule",
+    "path_orders",
+    "plateau_rule",
+    "plateau_search",
     "prepare",
     "run_delays",
 ]

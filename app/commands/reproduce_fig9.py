@@ -1,5 +1,6 @@
 """``lrsim reproduce fig9``: the Fig. 8 study with remnant (Eq. 20): 20 runs per model
-(seeds 0..19), each run's ARX estimate thin, their mean thick, against Eq. 19."""
+(seeds 0..19), each run's ARX estimate thin, their mean thick, against Eq. 19. The orders
+are Fig. 8's (each model's, by the plateau rule on its noise-free run) unless --na/--nb."""
 
 from __future__ import annotations
 

@@ -78,3 +78,69 @@ def test_nested_order_fits_equal_single_fits():
             m = fit_arx(u, f_t, e_y, na, nb, (3, 2), start=30)
             assert np.allclose(np.concatenate([a[1:], b_ft, b_ey]), m.theta, atol=1e-8)
             assert rss == pytest.approx(m.rss, rel=1e-8)
+
+
+def test_path_orders_is_the_table_path():
+    from pilot_models.order import path_orders
+
+    t = _table(np.zeros((8, 8)), np.ones((8, 8), bool))
+    assert path_orders(8, 8) == [(int(t.na_values[i]), int(t.nb_values[j]))
+                                 for i, j in order_path(t)]
+    assert path_orders(8, 8)[:9] == [(1, 1), (2, 1), (2, 2), (3, 2), (3, 3), (4, 3), (4, 4),
+                                     (5, 4), (5, 5)]
+
+
+def _fit(na, nb, vafs, stable):
+    from pilot_models.arx import ArxModel
+    from pilot_models.order import PathFit
+
+    def a(stable):  # poles 0 (stable) or a pole at 2
+        return np.r_[1.0, 0.0 if stable else -2.0, np.zeros(na - 1)]
+
+    models = [ArxModel(na=na, nb_ft=nb, nb_ey=nb, nk_ft=0, nk_ey=0, a=a(s), b_ft=np.ones(nb),
+                       b_ey=np.ones(nb), cov=np.eye(1), sigma2=1.0, rss=1.0, n_samples=10,
+                       vaf=v) for v, s in zip(vafs, stable)]
+    assert [m.stable for m in models] == list(stable)
+    return PathFit(na, nb, models)
+
+
+def test_plateau_rule_takes_the_first_order_near_the_best():
+    from pilot_models.order import plateau_rule
+
+    fits = [
+        _fit(1, 1, [20.0, 22.0], [True, True]),
+        _fit(2, 1, [95.0, 99.0], [True, False]),  # best VAF but one run unstable: not eligible
+        _fit(2, 2, [-300.0, 10.0], [True, True]),  # low orders jump about
+        _fit(3, 2, [90.1, 90.2], [True, True]),
+        _fit(3, 3, [90.2, 90.2], [True, True]),  # mean 90.2: the best
+        _fit(4, 3, [90.1, 90.15], [True, True]),
+    ]
+    sel, k = plateau_rule(fits, tol_pp=0.1)
+    assert (sel.na, sel.nb, k) == (3, 2, 3)  # 90.15 >= 90.2 - 0.1, the first such
+    assert [s["taken"] for s in sel.path] == [False, False, False, True, False, False]
+    sel, k = plateau_rule(fits, tol_pp=0.01)
+    assert (sel.na, sel.nb) == (3, 3)
+    none = [_fit(1, 1, [50.0], [False]), _fit(2, 1, [60.0], [False])]
+    assert plateau_rule(none)[1] == 1  # nothing stable: the highest VAF, reported unstable
+
+
+def test_plateau_search_stops_early_with_the_same_choice(cfg):
+    """On RLFF's noise-free run: the search stops at ARX(5,5), VAF 100 %; fitting the
+    whole path to (8,8) and applying the rule gives the same order."""
+    from pilot_models.arx import Record
+    from pilot_models.batch import simulate
+    from pilot_models.order import fit_path, path_orders, plateau_rule, plateau_search
+    from plant import channels as ch
+
+    fr = simulate(cfg, "RLFF", remnant=False)
+    rec = [Record(fr[:, ch.U], fr[:, ch.F_T], fr[:, ch.E_Y], start=500)]
+    res = plateau_search(rec)
+    sel, fit = res.selection, res.chosen
+    assert (sel.na, sel.nb) == (5, 5) and fit.all_stable and fit.mean_vaf > 99.999
+    assert [(s["na"], s["nb"]) for s in sel.path] == path_orders()[:9]
+    assert [s["taken"] for s in sel.path] == [False] * 8 + [True]
+    assert not res.fits[5].all_stable  # ARX(4,3): no stable model (SPEC §9)
+    assert 99.1 < res.fits[6].mean_vaf < 99.3  # ARX(4,4): VAF 99.2 % (SPEC §9)
+    rest = fit_path(rec, orders=path_orders()[9:])  # (6,5) .. (8,8)
+    full, k = plateau_rule(res.fits + rest)
+    assert (full.na, full.nb, k) == (5, 5, 8) and len(full.path) == 15

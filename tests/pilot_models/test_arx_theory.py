@@ -1,4 +1,4 @@
-"""Eq. 19 by hand, and ARX(4,3) of noise-free model-pilot runs against it (SPEC §9)."""
+"""Eq. 19 by hand, and ARX models of noise-free model-pilot runs against it (SPEC §9)."""
 
 from __future__ import annotations
 
@@ -55,10 +55,27 @@ def test_arx43_of_noise_free_run_matches_eq19(cfg, model):
     assert db < 2.5 and deg < 8.0, (m.nk_ft, m.nk_ey, db, deg)
 
 
-def test_rlff_is_beyond_low_order_arx(cfg):
-    """The known limit (SPEC §9): RLFF's f_t path ~ s^3 has no stable ARX(4,3) model."""
+def test_rlff_has_no_stable_arx43_model(cfg):
+    """SPEC §9: at n_b = 3, RLFF (f_t path ~ s^3 H_nms) has no stable ARX(4,3) model; that is
+    the order, not a limit of ARX: see the next test."""
     m = _fit(cfg, "RLFF")
     assert not m.stable
+
+
+@pytest.mark.parametrize("na, nb, vaf_min, tol_db, tol_deg", [
+    (4, 5, 99.999, 0.1, 2.0),  # SPEC §9: VAF 100 %, 0.03 dB / 1.7 deg
+    (5, 5, 99.999, 0.1, 2.0),  # the order the plateau rule picks for Fig. 8
+])
+def test_rlff_fits_arx_with_enough_b_coefficients(cfg, na, nb, vaf_min, tol_db, tol_deg):
+    fr = simulate(cfg, "RLFF", remnant=False, seed=0)
+    lags = (0, 40 + nb - 1)
+    d = ArxData(fr[:, ch.U], fr[:, ch.F_T], fr[:, ch.E_Y], start=500, na_max=na,
+                lags_ft=lags, lags_ey=lags)
+    m = choose_delays(d, na, nb).model
+    assert m.stable and m.vaf > vaf_min
+    w = np.logspace(np.log10(0.3), np.log10(6.0), 60)
+    db, deg = th.mismatch(th.arx_responses(m, w)[2], th.theory_for(cfg, w, "RLFF"))
+    assert db < tol_db and deg < tol_deg, (m.nk_ft, m.nk_ey, db, deg)
 
 
 def test_arx_response_includes_delays():
