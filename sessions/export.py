@@ -44,22 +44,40 @@ def _json(obj) -> str:
     return json.dumps(obj, default=str, allow_nan=True, separators=(",", ":"))
 
 
+def write_csv_table(
+    f: io.TextIOBase, names: list[str], units: list[str], columns: list[np.ndarray],
+    comments: list[str] = (),
+) -> None:
+    """lrsim's CSV layout (run exports, reproduced figures): ``# `` comment lines, then
+    ``# units: u1,u2,...``, the column names, and one row per sample in %.17g (17 digits:
+    float64 round-trips). Readers skip the ``#`` lines; the names line is the first other."""
+    for line in comments:
+        f.write(f"# {line}\n")
+    f.write("# units: " + ",".join(units) + "\n")
+    f.write(",".join(names) + "\n")
+    if columns and len(columns[0]):
+        np.savetxt(f, np.column_stack(columns), fmt="%.17g", delimiter=",")
+
+
+def csv_json(obj) -> str:
+    """A value on one comment line of a CSV header (compact JSON)."""
+    return _json(obj)
+
+
 def to_csv(data: RunData, f: io.TextIOBase) -> None:
     meta = metadata(data)
     names = list(data.channels)
-    f.write(f"# lrsim run export of {data.path}\n")
-    f.write(f"# complete: {str(data.complete).lower()}; ticks: {data.n_ticks}; "
-            f"rate_hz: {data.rate_hz:g}\n")
-    for note in data.notes:
-        f.write(f"# note: {note}\n")
-    f.write(f"# run: {_json(meta['run'])}\n")
-    f.write(f"# footer: {_json(meta['footer'])}\n")
-    f.write(f"# config: {_json(meta['config'])}\n")
-    f.write("# units: " + ",".join(data.units.get(n, "") for n in names) + "\n")
-    f.write(",".join(names) + "\n")
-    if data.n_ticks:
-        arr = np.column_stack([data.channels[n] for n in names])
-        np.savetxt(f, arr, fmt="%.17g", delimiter=",")  # 17 digits: float64 round-trips
+    comments = [
+        f"lrsim run export of {data.path}",
+        f"complete: {str(data.complete).lower()}; ticks: {data.n_ticks}; "
+        f"rate_hz: {data.rate_hz:g}",
+        *(f"note: {note}" for note in data.notes),
+        f"run: {_json(meta['run'])}",
+        f"footer: {_json(meta['footer'])}",
+        f"config: {_json(meta['config'])}",
+    ]
+    columns = [data.channels[n] for n in names] if data.n_ticks else []
+    write_csv_table(f, names, [data.units.get(n, "") for n in names], columns, comments)
 
 
 def _mat_safe(obj):

@@ -6,7 +6,7 @@ import argparse
 
 from app.commands.dispatch import register_targets
 
-TARGETS = ("fig6", "fig8", "fig9")
+TARGETS = ("fig1", "fig6", "fig8", "fig9", "fig12", "all")
 
 
 def register(sub: argparse._SubParsersAction) -> None:

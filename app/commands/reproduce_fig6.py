@@ -87,6 +87,22 @@ def plot(path: Path, levels, table) -> None:
     plt.close(fig)
 
 
+def default_levels(max_deg: float = 10.0, step_deg: float = 0.5) -> list[float]:
+    n = int(round(max_deg / step_deg))
+    return [round(i * step_deg, 10) for i in range(n + 1)]
+
+
+def produce(cfg, out: Path, levels, with_plot: bool = True) -> tuple[dict, list[Path]]:
+    """The sweep, fig6.csv and (with_plot) fig6.png in ``out``."""
+    table = sweep(cfg, levels, _bar)
+    files = [out / "fig6.csv"]
+    write_csv(files[0], levels, table)
+    if with_plot:
+        files.append(out / "fig6.png")
+        plot(files[-1], levels, table)
+    return table, files
+
+
 def main(args: argparse.Namespace) -> int:
     from app.commands.common import config_from_args, output_dir
     from app.errors import UsageError
@@ -95,24 +111,23 @@ def main(args: argparse.Namespace) -> int:
         raise UsageError(f"--step {args.step} / --max {args.max}: need 0 < step <= max <= 90")
     out = output_dir(args.out)
     cfg = config_from_args(args)
-    n = int(round(args.max / args.step))
-    levels = [round(i * args.step, 10) for i in range(n + 1)]
+    levels = default_levels(args.max, args.step)
     print(f"Fig. 6: {len(levels)} disturbance levels x {len(MODELS)} models, no remnant",
           file=sys.stderr)
-    table = sweep(cfg, levels, _bar)
-    write_csv(out / "fig6.csv", levels, table)
+    table, files = produce(cfg, out, levels, not args.no_plot)
+    report(levels, table, files)
+    return 0
+
+
+def report(levels, table, files: list[Path]) -> None:
     print("max|e_y| [m] over the measurement window")
     print(f"{'std [deg]':>9}  " + "  ".join(f"{m:>8}" for m in MODELS))
     for i, level in enumerate(levels):
         print(f"{level:9.2f}  " + "  ".join(f"{table[m][i]:8.4f}" for m in MODELS))
-    if not args.no_plot:
-        plot(out / "fig6.png", levels, table)
     if 4.0 in levels:
         i = levels.index(4.0)
         print(
             f"at 4 deg: FB {table['FB'][i]:.2f} m (paper 3.0), RLFF {table['RLFF'][i]:.3f} m "
             f"(paper 0.26-0.28)"
         )
-    written = "fig6.csv" + ("" if args.no_plot else ", fig6.png")
-    print(f"wrote {written} in {out}")
-    return 0
+    print(f"wrote {', '.join(f.name for f in files)} in {files[0].parent}")

@@ -264,6 +264,13 @@ def resolve_orders(args: argparse.Namespace, cfg) -> dict:
 
 def run(args: argparse.Namespace, remnant: bool, stem: str, title: str,
         orders: dict | None = None) -> int:
+    produce(args, remnant, stem, title, orders)
+    return 0
+
+
+def produce(args: argparse.Namespace, remnant: bool, stem: str, title: str,
+            orders: dict | None = None) -> tuple[dict, list[Path]]:
+    """The study, its table on stdout, the CSVs and the PNG: (the study, the files)."""
     from app.commands.common import config_from_args, output_dir
     from app.errors import UsageError
 
@@ -303,8 +310,11 @@ def run(args: argparse.Namespace, remnant: bool, stem: str, title: str,
         plot(res, png, title)
         files.append(png)
     print("wrote " + ", ".join(str(f) for f in files))
-    return 0
+    return res, files
 
 
-def main(args: argparse.Namespace) -> int:
-    return run(args, False, "fig8", "Fig. 8: ARX estimate of Y_ft+ey vs Eq. 19, no remnant")
+TITLE = "Fig. 8: ARX estimate of Y_ft+ey vs Eq. 19, no remnant"
+
+
+def main(args: argparse.Namespace, orders: dict | None = None) -> int:
+    return run(args, False, "fig8", TITLE, orders)

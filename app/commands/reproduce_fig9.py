@@ -15,6 +15,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     fig8.add_arguments(p, runs_default=20)
 
 
-def main(args: argparse.Namespace) -> int:
-    return fig8.run(args, True, "fig9", "Fig. 9: ARX estimates of Y_ft+ey with remnant "
-                    "(thin: runs, thick: mean) vs Eq. 19")
+TITLE = "Fig. 9: ARX estimates of Y_ft+ey with remnant (thin: runs, thick: mean) vs Eq. 19"
+
+
+def main(args: argparse.Namespace, orders: dict | None = None) -> int:
+    return fig8.run(args, True, "fig9", TITLE, orders)
