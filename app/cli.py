@@ -21,6 +21,7 @@ COMMANDS = (
     "identify",
     "analyze",
     "reproduce",
+    "calibrate",
     "bridge",
     "bench",
     "config",

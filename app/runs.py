@@ -221,6 +221,12 @@ def fly(spec: RunSpec, rig: Rig | None = None, *, source: Source | None = None,
             made.append(display)
         if recorder is not None:
             made.append(recorder)
+        share = None
+        if spec.input == "model":  # var(remnant)/var(u) over the window, a measure of the run
+            from pilot_models.remnant import RemnantShare
+
+            share = RemnantShare()
+            made.append(share)
     except BaseException:
         for s in made:
             if s is not getattr(rig, "motion", None):
@@ -241,6 +247,8 @@ def fly(spec: RunSpec, rig: Rig | None = None, *, source: Source | None = None,
     finally:
         for w in own:
             w.close()
+    if share is not None:
+        outcome.metrics["var_remnant_over_var_u"] = share.ratio()
     shown = getattr(display, "sink", display)
     outcome.timing["screenshots"] = list(shown.saved) if shown is not None else []
     return outcome
@@ -335,6 +343,7 @@ def summary(spec: RunSpec, outcome: Outcome) -> dict:
             "disturbance_std_deg": cfg.disturbance.gain,
             "disturbance_std_actual_deg": cfg.disturbance.gain * cfg.disturbance.unit_std_deg,
             "remnant": remnant,
+            "remnant_intensity": cfg.remnant.intensity,
             "seed": spec.seed,
             "duration_s": spec.run_duration_s,
         })
@@ -381,6 +390,9 @@ def print_summary(spec: RunSpec, outcome: Outcome, result: dict, *, as_json: boo
         print(f"run {outcome.reason}: {outcome.ticks} ticks, input {spec.input}", file=out)
     print(f"  RMS(e_y) = {m['rms_ey_m']:.4f} m   max|e_y| = {m['max_ey_m']:.4f} m"
           f"   (window {cfg.timing.measurement_start_s:g}-{spec.run_duration_s:g} s)", file=out)
+    if result.get("remnant"):
+        print(f"  var(remnant)/var(u) = {m['var_remnant_over_var_u']:.4f} over the window "
+              f"(intensity {cfg.remnant.intensity:g} rad^2 s)", file=out)
     if spec.realtime:
         print("  " + timing_line(outcome.timing), file=out)
     if spec.record:

@@ -302,7 +302,7 @@ class CoreSettings:
 
     @classmethod
     def from_config(cls, b) -> CoreSettings:
-        """From ``cfg.bridge`` (app.config.Bridge)."""
+        """From ``cfg.bridge`` (io_devices.config.Bridge)."""
 
         def lim(x) -> Limits:
             return Limits(x.position, x.velocity, x.acceleration, x.jerk)

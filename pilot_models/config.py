@@ -57,6 +57,9 @@ class Remnant:
     K_n: float = field(default=0.2, metadata=rng(0.0))
     omega_n: float = field(default=12.7, metadata=pos())
     zeta_n: float = field(default=0.26, metadata=pos())
+    # spectral density of the white noise w (rad^2 s, two-sided): variance per tick is
+    # intensity / dt, whatever the tick rate (SPEC §7, pilot_models/remnant.py)
+    intensity: float = field(default=0.02464, metadata=rng(0.0))
 
 
 class PilotConfig(PlantConfig, Protocol):

@@ -1,5 +1,6 @@
 """``lrsim reproduce fig9``: the Fig. 8 study with remnant (Eq. 20): 20 runs per model
-(seeds 0..19), each run's ARX estimate thin, their mean thick, against Eq. 19."""
+(seeds 0..19), each run's ARX estimate thin, their mean thick, against Eq. 19. The orders
+are Fig. 8's (each model's, by the plateau rule on its noise-free run) unless --na/--nb."""
 
 from __future__ import annotations
 
@@ -14,6 +15,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     fig8.add_arguments(p, runs_default=20)
 
 
-def main(args: argparse.Namespace) -> int:
-    return fig8.run(args, True, "fig9", "Fig. 9: ARX estimates of Y_ft+ey with remnant "
-                    "(thin: runs, thick: mean) vs Eq. 19")
+TITLE = "Fig. 9: ARX estimates of Y_ft+ey with remnant (thin: runs, thick: mean) vs Eq. 19"
+
+
+def main(args: argparse.Namespace, orders: dict | None = None) -> int:
+    return fig8.run(args, True, "fig9", TITLE, orders)
