@@ -26,6 +26,11 @@ class SimClock:
     def start(self) -> None:
         self._t0 = time.perf_counter()
 
+    @property
+    def origin(self) -> float:
+        """``time.perf_counter`` at wall time 0 (maps the ``wall`` channel to other clocks)."""
+        return self._t0
+
     def wait(self, k: int) -> float:
         return time.perf_counter() - self._t0
 
@@ -185,6 +190,12 @@ class WallClock(TickRecorder):
         self._cpu1 = self._elapsed = None
         self._cpu0 = time.process_time()
         self._t0 = time.perf_counter()
+
+    @property
+    def origin(self) -> float:
+        """``time.perf_counter`` at wall time 0: tick k's wall w was perf_counter
+        origin + w / speed (maps the ``wall`` channel to other clocks, e.g. LSL's)."""
+        return self._t0
 
     def wait(self, k: int) -> float:
         deadline = self._t0 + k * self.dt / self.speed

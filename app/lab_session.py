@@ -37,7 +37,7 @@ class Session:
         protocol = load_protocol(args.protocol, cfg) if args.protocol else None
         check_subject(args.subject)
         # Before the runner writes anything: a bad endpoint must not leave an empty session.
-        self.rig = Rig.open(cfg, window=False, motion=args.motion)
+        self.rig = Rig.open(cfg, window=False, motion=args.motion, lsl=args.lsl)
         try:
             self.runner = SessionRunner(
                 args.data or "data",
@@ -151,7 +151,7 @@ class Session:
             seed=plan.seed, realtime=True, rt_priority=self.args.rt_priority, window=True,
             show_score=False, record=str(plan.path),
             meta={**plan.meta, "input": c.input, "pilot": c.pilot if c.input == "model" else None},
-            motion="" if self.rig.motion is not None else None,
+            motion="" if self.rig.motion is not None else None, lsl=self.rig.lsl is not None,
         )
 
     def fly(self, source, expected: int):
@@ -189,6 +189,10 @@ class Session:
             if r.next_plan() is None:
                 print(f"  this session is {r.status}; nothing to fly", flush=True)
                 return 0
+            if self.rig.lsl is not None and self.args.lsl_wait:  # before the trigger screen
+                from app.runs import wait_for_lsl
+
+                wait_for_lsl(self.rig.lsl, self.args.lsl_wait)
             self.rig.window = open_window(
                 self.cfg, f"lrsim sub-{r.subject} ses-{r.session:02d}")
             ended = self._loop(overlay)

@@ -121,7 +121,7 @@ def run(
     warm_up(plant, source, rows)
     source.reset(seed)
     chans = ch.BASE_CHANNELS + tuple(c for c in source.channels if c not in ch.BASE_CHANNELS)
-    info = RunInfo(config, timeline, seed, source.describe(), chans, dict(meta or {}))
+    info = RunInfo(config, timeline, seed, source.describe(), chans, dict(meta or {}), clock)
     started: list[Sink] = []
     try:
         for s in all_sinks:

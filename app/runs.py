@@ -60,6 +60,8 @@ class RunSpec:
     record: str | None = None  # record to this .lrrun file (never overwritten)
     meta: Mapping[str, Any] = field(default_factory=lambda: _frozen(None))  # into the header
     motion: str | None = None  # stream motion cues: an endpoint, "" for motion.endpoint
+    lsl: bool = False  # stream frames and markers to Lab Streaming Layer (io_devices.lsl)
+    lsl_wait_s: float | None = None  # before tick 0: wait this long for both LSL consumers
     screenshots: str | None = None  # folder for PNG frames of the scene
     screenshot_times: tuple[float, ...] = ()
     title: str = "lrsim"  # the window's title
@@ -86,21 +88,26 @@ class Rig:
     between runs it holds, ``close`` ends it). A single run's rig is opened and closed by
     ``fly`` itself."""
 
-    def __init__(self, window: Any = None, motion: Any = None) -> None:
+    def __init__(self, window: Any = None, motion: Any = None, lsl: Any = None) -> None:
         self.window = window
         self.motion = motion
+        self.lsl = lsl
 
     @classmethod
     def open(cls, cfg: Config, *, window: bool = True, motion: str | None = None,
-             title: str = "lrsim") -> Rig:
+             lsl: bool = False, title: str = "lrsim") -> Rig:
         """The motion stream first (a bad endpoint must stop us before a window opens),
-        then the window."""
+        the LSL outlets, then the window."""
         rig = cls()
         try:
             if motion is not None:
                 from io_devices.motion import MotionPublisher
 
                 rig.motion = MotionPublisher(motion or None, cfg, persistent=True)
+            if lsl:
+                from io_devices.lsl import LslStreams
+
+                rig.lsl = LslStreams(cfg.timing.rate_hz)
             if window:
                 rig.window = open_window(cfg, title)
         except BaseException:
@@ -114,6 +121,9 @@ class Rig:
                 self.window.close()
         finally:
             self.window = None
+            if self.lsl is not None:
+                self.lsl.close()
+            self.lsl = None
             if self.motion is not None:
                 self.motion.shutdown()
             self.motion = None
@@ -210,6 +220,17 @@ def fly(spec: RunSpec, rig: Rig | None = None, *, source: Source | None = None,
                 from io_devices.motion import MotionPublisher
 
                 made.append(MotionPublisher(spec.motion or None, spec.config))
+        if spec.lsl:  # the rig's outlets (a session's), else this run's own
+            from io_devices.lsl import LslSink, LslStreams
+
+            if rig.lsl is None:
+                rig_lsl = LslStreams(spec.config.timing.rate_hz)
+                own.append(rig_lsl)
+            else:
+                rig_lsl = rig.lsl
+            made.append(LslSink(rig_lsl))
+            if spec.lsl_wait_s:
+                wait_for_lsl(rig_lsl, spec.lsl_wait_s)
         display = None
         if spec.window:
             if rig.window is None:
@@ -252,6 +273,20 @@ def fly(spec: RunSpec, rig: Rig | None = None, *, source: Source | None = None,
     shown = getattr(display, "sink", display)
     outcome.timing["screenshots"] = list(shown.saved) if shown is not None else []
     return outcome
+
+
+def wait_for_lsl(streams, seconds: float) -> bool:
+    """Hold the start until LabRecorder (or any inlet) consumes both LSL streams, at most
+    ``seconds``; says on stderr what it waits for and how it ended."""
+    if streams.consumers():
+        return True
+    print(f"lrsim: waiting up to {seconds:g} s for LSL consumers of 'lrsim' and "
+          "'lrsim-markers' (LabRecorder: select both)", file=sys.stderr, flush=True)
+    ok = streams.wait_for_consumers(seconds)
+    print("lrsim: LSL streams consumed, starting" if ok else
+          "lrsim: warning: no LSL consumer after the wait; starting anyway", file=sys.stderr,
+          flush=True)
+    return ok
 
 
 def _display_sink(spec: RunSpec, window, scene):

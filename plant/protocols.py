@@ -71,6 +71,7 @@ class Sink(Protocol):
 class Clock(Protocol):
     realtime: bool
     speed: float  # run seconds per wall second (a replay at --speed X)
+    origin: float  # time.perf_counter at wall 0, once started (tick k's wall w: origin + w/speed)
 
     def start(self) -> None: ...
 
@@ -91,6 +92,7 @@ class RunInfo:
     source: dict
     channels: tuple[str, ...]
     meta: dict = field(default_factory=dict)
+    clock: Any = None  # the run's clock (``origin`` once it has started)
 
 
 @dataclass

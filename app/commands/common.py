@@ -109,3 +109,26 @@ def screenshot_times(text: str) -> tuple[float, ...]:
         return tuple(float(v) for v in text.split(",") if v.strip())
     except ValueError:
         raise UsageError(f"--screenshot-at {text!r}: give run times in s, e.g. 12,17.5") from None
+
+
+def add_lsl_args(p: argparse.ArgumentParser, what: str = "stream") -> None:
+    """``--lsl`` and ``--lsl-wait S`` (Lab Streaming Layer, README)."""
+    p.add_argument("--lsl", action="store_true",
+                   help=f"{what} every tick's frame and the run's markers to Lab Streaming Layer "
+                   "(streams 'lrsim' and 'lrsim-markers'; needs lrsim[lsl])")
+    p.add_argument("--lsl-wait", type=float, default=None, metavar="S",
+                   help="with --lsl: start only once both streams have a consumer "
+                   "(LabRecorder), or after S seconds")
+
+
+def check_lsl_args(args: argparse.Namespace) -> float | None:
+    from app.errors import UsageError
+
+    wait = getattr(args, "lsl_wait", None)
+    if wait is None:
+        return None
+    if not args.lsl:
+        raise UsageError("--lsl-wait: only with --lsl")
+    if not (0.0 <= wait <= 3600.0):
+        raise UsageError(f"--lsl-wait {wait}: must be within 0..3600 s")
+    return wait

@@ -40,6 +40,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="record the run to this .lrrun file (never overwrites an existing file)",
     )
     common.add_motion_arg(p)
+    common.add_lsl_args(p)
     common.add_config_arg(p)
     p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
     p.set_defaults(func=main)
@@ -54,6 +55,7 @@ def main(args: argparse.Namespace) -> int:
     if args.duration is not None and not (0.0 < args.duration <= 24 * 3600):
         raise UsageError(f"--duration {args.duration}: must be > 0 s and at most a day")
     common.check_rt_priority(args.rt_priority)
+    lsl_wait = common.check_lsl_args(args)
     cfg = common.config_from_args(
         args,
         **{
@@ -67,7 +69,7 @@ def main(args: argparse.Namespace) -> int:
         cfg = cfg.replace(**{"pilot.model": args.pilot})
     spec = RunSpec(cfg, input="model", seed=args.seed, realtime=args.realtime,
                    rt_priority=args.rt_priority if args.realtime else 0, record=args.record,
-                   motion=args.motion)
+                   motion=args.motion, lsl=args.lsl, lsl_wait_s=lsl_wait)
     outcome = fly(spec)
     print_summary(spec, outcome, summary(spec, outcome), as_json=args.json)
     return 0 if outcome.complete else 1

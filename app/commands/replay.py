@@ -15,7 +15,14 @@ from __future__ import annotations
 
 import argparse
 
-from app.commands.common import add_config_arg, add_motion_arg, add_scene_arg, print_json
+from app.commands.common import (
+    add_config_arg,
+    add_lsl_args,
+    add_motion_arg,
+    add_scene_arg,
+    check_lsl_args,
+    print_json,
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -37,6 +44,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="run times of the screenshots (default 17)",
     )
     add_motion_arg(p, "re-stream the motion cues")
+    add_lsl_args(p, "re-stream")
     add_config_arg(p)
     p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
     p.set_defaults(func=main)
@@ -82,7 +90,10 @@ def main(args: argparse.Namespace) -> int:
 
     if not (0.01 <= args.speed <= 100.0):
         raise UsageError(f"--speed {args.speed}: must be within 0.01..100")
+    lsl_wait = check_lsl_args(args)
     if args.verify:
+        if args.lsl:
+            raise UsageError("--lsl: not with --verify (verifying re-simulates headless)")
         if args.motion is not None:
             raise UsageError("--motion: not with --verify (verifying re-simulates headless)")
         return _verify(args)
@@ -95,7 +106,8 @@ def main(args: argparse.Namespace) -> int:
         raise UsageError(f"{args.file}: no ticks on disk to replay")
     spec = RunSpec(
         watch_config(data, local), input="replay", replay=data, realtime=True,
-        speed=args.speed, window=True, time_bar=True, motion=args.motion,
+        speed=args.speed, window=True, time_bar=True, motion=args.motion, lsl=args.lsl,
+        lsl_wait_s=lsl_wait,
         screenshots=args.screenshots, screenshot_times=shots,
         title=f"lrsim replay {args.file}",
     )

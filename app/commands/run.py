@@ -13,10 +13,12 @@ import argparse
 
 from app.commands.common import (
     add_config_arg,
+    add_lsl_args,
     add_motion_arg,
     add_pilot_arg,
     add_rt_priority_arg,
     add_scene_arg,
+    check_lsl_args,
     check_pilot,
     check_rt_priority,
     config_from_args,
@@ -70,6 +72,7 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="record the run to this .lrrun file (an existing file is refused, never overwritten)",
     )
     add_motion_arg(p, "stream motion cues (one stream for a whole session)")
+    add_lsl_args(p, "stream (for a whole session: the streams live from the first run to the last)")
     s = p.add_argument_group(
         "session",
         "with --subject: a whole session of a subject (protocol: training until the plateau, "
@@ -97,6 +100,7 @@ def check_args(args: argparse.Namespace) -> None:
     from app.errors import UsageError
 
     check_rt_priority(args.rt_priority)
+    check_lsl_args(args)
     if args.duration is not None and not (0.0 < args.duration <= 24 * 3600):
         raise UsageError(f"--duration {args.duration}: must be > 0 s and at most a day")
     if args.subject is None:
@@ -146,6 +150,7 @@ def run_single(args: argparse.Namespace, cfg) -> int:
         cfg, input=args.input or "joystick", joystick=args.joystick, axis=args.axis,
         invert=args.invert, seed=0 if args.seed is None else args.seed, realtime=True,
         rt_priority=args.rt_priority, window=True, record=args.record, motion=args.motion,
+        lsl=args.lsl, lsl_wait_s=args.lsl_wait,
         screenshots=args.screenshots,
         screenshot_times=screenshot_times(args.screenshot_at) if args.screenshots else (),
     )
@@ -156,7 +161,7 @@ def run_single(args: argparse.Namespace, cfg) -> int:
     source = make_source(spec)  # a missing joystick must stop us before a window opens
     flown = False  # the loop closes the source of a run it flies; otherwise we do
     try:
-        with Rig.open(cfg, motion=args.motion) as rig:
+        with Rig.open(cfg, motion=args.motion, lsl=args.lsl) as rig:
             if args.wait_start and not rig.window.wait_start():
                 print("lrsim run: stopped by operator before the start")
                 return 1
