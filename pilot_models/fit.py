@@ -1,0 +1,962 @@
+"""Fitting the paper's pilot model itself (SPEC §6: Figs. 3-5, Eqs. 3-9) to recorded runs.
+
+ARX (``pilot_models.arx``) gives a curve; the paper's question, whether a pilot uses roll and
+lateral feedforward and how much, is answered by the model's own parameters K_t_y and
+K_t_phi ("we would like to identify H_ty and H_tphi directly"). ``fit`` estimates
+
+    K_e_phi, tau_e_phi_s, K_e_y, T_e_y_s, tau_e_y_s, omega_nms, zeta_nms, K_t_y, K_t_phi
+
+(the names of the config's ``pilot`` section and its sets) from u and what the pilot saw,
+over the measurement window, one run or several pooled into one parameter set.
+
+The model is the model pilot's own kernel (``pilot_read_impl``): delays are whole ticks, as
+the model pilot flies them, searched on a grid while the other seven parameters are fitted
+continuously by ``scipy.optimize.least_squares``; a fitted set can be flown and replayed as
+it is.
+
+Methods (``METHODS``). The remnant moves e_y and phi through the loop, so it is correlated
+with the pilot's later inputs:
+
+* ``open``: output error of the pilot fed the *measured* e_y, phi (and f_t's derivatives),
+  residual taken as white. Biased: the residual is the remnant, coloured (Eq. 20's filter
+  rings for about 0.3 s), and the delayed measured inputs carry its past.
+* ``closed``: output error of the whole loop simulated from the external signals (f_t and
+  f_dphi, which the remnant cannot touch): the plant is known exactly. Consistent, but the
+  residual is the remnant passed through the closed loop, about 3.5 times the remnant's
+  energy, and only f_t and the 11 sines excite the model: the estimates scatter widely.
+* ``pem`` (default): prediction error of the pilot fed the measured inputs, with an AR noise
+  model of the remnant fitted jointly (Eq. 20's filter with its omega_n and zeta_n free,
+  ``NOISE``): the residual, u - u_hat through the model's whitening filter,
+  is the remnant's innovation, white and independent of everything the pilot saw before it
+  (the direct method of closed-loop identification, consistent because the noise model
+  can represent the remnant and the loop has a delay). The remnant's own excitation of the
+  loop then informs the fit: its spread over seeds is several times smaller than closed's.
+
+``compare_methods`` measures the three on model data (bias and spread over seeds).
+
+Start and delays. For fixed H_nms and noise model, the pilot is linear in seven products of
+its gains (``fit_kernels.SCAN_SIGNAL``), so the delay grid is first scanned by linear least
+squares of the whitened equation (``scan_delays``: every pair of a coarse grid, then the
+neighbourhood of the best), which also gives a start for the gains. The nonlinear fit then
+starts from that and from the config's own values and walks the delay grid to the best
+pair of whole ticks (a pattern search over the eight neighbours, each pair's continuous
+parameters refitted from the best so far).
+
+Uncertainty. The residual is not white for ``open`` and ``closed`` (and ``pem``'s only
+approximately), so standard errors are a HAC (Newey-West, Bartlett kernel) sandwich,
+(J'J)^-1 (sum of the scores' autocovariances) (J'J)^-1, with the bandwidth of Andrews'
+AR(1) plug-in rule, per run and summed over the runs of a pooled fit. The delays have none
+(grid values).
+
+VAF (Eq. 22) is that of the fitted model *simulated* from the measured inputs, as for ARX:
+u_hat of the pilot fed the measured e_y, phi, f_t (no noise model); ``vaf_closed_loop`` is
+that of the whole loop simulated from f_t and f_dphi alone.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from pilot_models import fit_kernels as fk
+from pilot_models.config import PilotConfig
+from pilot_models.model_pilot import pack_pilot
+from plant import channels as ch
+from plant.errors import UsageError
+from plant.helicopter import _KCY, _SMAX, disturbance_table, pack_plant
+
+NAMES = fk.NAMES
+METHODS = ("pem", "closed", "open")
+DEFAULT_METHOD = "pem"
+#: The noise model of ``pem``: Eq. 20's remnant filter with its omega_n, zeta_n fitted
+#: (start: the config's), within these bounds. Its whitening keeps the low frequencies
+#: (H_n is flat there), so the feedforward's low-frequency evidence counts; a free AR
+#: model can put a root at z = 1 and difference it away (it did: FB fitted as K_t_y = 1).
+NOISE = ("omega_n", "zeta_n")
+NOISE_BOUNDS = {"omega_n": (3.0, 60.0), "zeta_n": (0.05, 2.0)}
+#: The continuous parameters in the order of the fit vector, and their bounds. The
+#: feedforward gains may come out negative (a fit reports what it finds).
+CONTINUOUS = ("K_e_phi", "K_e_y", "T_e_y_s", "omega_nms", "zeta_nms", "K_t_y", "K_t_phi")
+BOUNDS = {
+    "K_e_phi": (0.0, 50.0), "K_e_y": (0.0, 10.0), "T_e_y_s": (0.0, 20.0),
+    "omega_nms": (1.0, 100.0), "zeta_nms": (0.01, 5.0),
+    "K_t_y": (-10.0, 10.0), "K_t_phi": (-10.0, 10.0),
+}
+#: Delay grid: tau_e_y_s in [0, 0.4] s, tau_e_phi_s in [0, 0.6] s (whole ticks).
+DELAY_MAX_S = {"tau_e_y_s": 0.4, "tau_e_phi_s": 0.6}
+#: The delay search's pattern search stops after this many moves.
+MAX_MOVES = 8
+#: The start's feedforward gains (``FitRun.from_frames``).
+START_FEEDFORWARD = 0.5
+#: A window shorter than this is refused.
+MIN_WINDOW_S = 10.0
+#: A run whose stick sits at its stop for more than this share of the window is refused.
+MAX_AT_STOP = 0.05
+
+
+class FitError(UsageError):
+    """A run that cannot be fitted (too short, stick at its stop, ...): one line."""
+
+
+# ----------------------------------------------------------------------------- data
+
+
+@dataclass
+class FitRun:
+    """What a fit needs of one run: its frames, its window and the packed plant and pilot
+    of its configuration (the plant simulates the closed loop; the pilot vector gives the
+    stick gain and the config's values are a start)."""
+
+    name: str
+    frames: np.ndarray  # (n, N_CHANNELS), the recorded run
+    start: int  # first tick of the measurement window
+    plant: np.ndarray  # pack_plant of the run's config
+    pilot: np.ndarray  # pack_pilot of the run's config, remnant off
+    dt: float
+    K_c_y_inverse: float
+    K_c_phi_inverse: float
+    defaults: dict[str, float]  # the start: the config's values (NAMES and NOISE)
+    _table: np.ndarray | None = field(default=None, repr=False)
+
+    @classmethod
+    def from_frames(cls, frames: np.ndarray, cfg: PilotConfig, name: str = "run",
+                    start: int | None = None) -> FitRun:
+        """A run's frames (``plant.channels`` columns) and its config. The start is the
+        config's feedback, neuromuscular and remnant values with K_t_y = K_t_phi =
+        START_FEEDFORWARD (half way between Table 1's sets: the recorded pilot.model says
+        nothing about a subject)."""
+        pc = cfg.pilot
+        dt = cfg.timing.dt
+        k0 = int(round(cfg.timing.measurement_start_s * cfg.timing.rate_hz)) \
+            if start is None else int(start)
+        defaults = {
+            "K_e_phi": pc.K_e_phi, "tau_e_phi_s": pc.tau_e_phi_s, "K_e_y": pc.K_e_y,
+            "T_e_y_s": pc.T_e_y_s, "tau_e_y_s": pc.tau_e_y_s, "omega_nms": pc.omega_nms,
+            "zeta_nms": pc.zeta_nms, "K_t_y": START_FEEDFORWARD,
+            "K_t_phi": START_FEEDFORWARD, "omega_n": cfg.remnant.omega_n,
+            "zeta_n": cfg.remnant.zeta_n,
+        }
+        return cls(
+            name=name, frames=np.ascontiguousarray(frames, dtype=np.float64),
+            start=min(k0, len(frames)), plant=pack_plant(cfg),
+            pilot=pack_pilot(cfg, pc.model, remnant=False), dt=dt,
+            K_c_y_inverse=pc.K_c_y_inverse, K_c_phi_inverse=pc.K_c_phi_inverse,
+            defaults={k: float(v) for k, v in defaults.items()},
+        )
+
+    @property
+    def n(self) -> int:
+        return self.frames.shape[0]
+
+    @property
+    def u(self) -> np.ndarray:
+        return self.frames[:, ch.U]
+
+    @property
+    def table(self) -> np.ndarray:
+        """The disturbance terms of every tick (the closed loop's external input)."""
+        if self._table is None:
+            self._table = disturbance_table(self.plant, self.n)
+        return self._table
+
+    def ticks(self, tau_s: float) -> int:
+        return fk.ticks_of(tau_s, self.dt)
+
+    def candidate(self, values: dict[str, float], n_ey: int, n_ephi: int) -> np.ndarray:
+        return fk.candidate(self.pilot, values, n_ey, n_ephi, self.dt,
+                            self.K_c_y_inverse, self.K_c_phi_inverse)
+
+
+def check_run(run: FitRun) -> None:
+    """Refuse, in one line, what cannot be fitted: a window shorter than MIN_WINDOW_S,
+    samples that are not finite, u zero throughout, the stick at its stop for more than
+    MAX_AT_STOP of the window."""
+    win = run.n - run.start
+    if win * run.dt < MIN_WINDOW_S - 1e-9:
+        raise FitError(f"{run.name}: the measurement window holds {win * run.dt:.2f} s, "
+                       f"too short to fit the pilot model (at least {MIN_WINDOW_S:g} s)")
+    cols = [ch.U, ch.STICK, ch.E_Y, ch.PHI, ch.F_T_DOT, ch.F_T_DDOT, ch.F_T_DDDOT,
+            ch.Y_DOT, ch.Y_DDOT]
+    if not np.all(np.isfinite(run.frames[:, cols])):
+        raise FitError(f"{run.name}: the run has samples that are not finite (a damaged or "
+                       "torn file); it cannot be fitted")
+    u = run.u[run.start:]
+    if not np.any(u != 0.0):
+        raise FitError(f"{run.name}: u is zero throughout the window: nothing to fit")
+    smax = float(run.plant[_SMAX])
+    at_stop = float(np.mean(np.abs(run.frames[run.start:, ch.STICK]) >= smax * (1 - 1e-9)))
+    if at_stop > MAX_AT_STOP:
+        raise FitError(f"{run.name}: the stick is at its stop for {100 * at_stop:.0f} % of "
+                       f"the window (more than {100 * MAX_AT_STOP:.0f} %): a linear pilot "
+                       "model cannot be fitted to it")
+
+
+def check_fixed(fixed: dict[str, float], dt: float | None = None) -> dict[str, float]:
+    """``--fix`` values: known names, finite numbers, delays whole ticks, within bounds."""
+    out = {}
+    for k, v in fixed.items():
+        if k not in NAMES:
+            raise UsageError(f"--fix {k}: not a parameter of the pilot model "
+                             f"({', '.join(NAMES)})")
+        try:
+            x = float(v)
+        except (TypeError, ValueError):
+            raise UsageError(f"--fix {k}={v}: not a number") from None
+        if not math.isfinite(x):
+            raise UsageError(f"--fix {k}={v}: not a finite number")
+        if k in fk.DELAYS:
+            if not 0.0 <= x <= 2.0:
+                raise UsageError(f"--fix {k}={v}: a delay within 0..2 s")
+            if dt is not None and abs(x / dt - round(x / dt)) > 1e-6:
+                raise UsageError(f"--fix {k}={v}: not a whole number of ticks of {dt:g} s")
+        else:
+            lo, hi = BOUNDS[k]
+            if not lo <= x <= hi:
+                raise UsageError(f"--fix {k}={v}: must be within {lo:g}..{hi:g}")
+        out[k] = x
+    return out
+
+
+# ----------------------------------------------------------------------------- problem
+
+
+def _closed_key(run: FitRun) -> tuple[bytes, int]:
+    return run.plant.tobytes(), run.n
+
+
+class Problem:
+    """The residual of a set of runs as a function of the free parameters, for one method;
+    ``backend`` "compiled" (the kernels) or "python" (their plain twins, for the bench).
+
+    The fit vector is the free continuous parameters (``CONTINUOUS`` less the fixed ones),
+    then, for ``pem``, the noise model's omega_n and zeta_n."""
+
+    def __init__(self, runs: Sequence[FitRun], method: str, fixed: dict[str, float],
+                 backend: str = "compiled", noise: dict[str, float] | None = None) -> None:
+        if method not in METHODS:
+            raise UsageError(f"--method {method}: one of {', '.join(METHODS)}")
+        self.runs = list(runs)
+        self.method = method
+        self.fixed = dict(fixed)
+        self.free = [k for k in CONTINUOUS if k not in self.fixed]
+        # pem's noise model: fitted, or held at ``noise`` (the delay search holds it at the
+        # config's: fitted from a poor start, it absorbs the feedforward's low-frequency
+        # mismatch, e.g. omega_n 7 rad/s with K_t_y stuck at the start)
+        self.noise = NOISE if method == "pem" and noise is None else ()
+        self.noise_held = np.array([noise[k] for k in NOISE]) \
+            if method == "pem" and noise is not None else None
+        self.backend = backend
+        self.lb = np.array([BOUNDS[k][0] for k in self.free]
+                           + [NOISE_BOUNDS[k][0] for k in self.noise])
+        self.ub = np.array([BOUNDS[k][1] for k in self.free]
+                           + [NOISE_BOUNDS[k][1] for k in self.noise])
+        self.u = [r.u for r in self.runs]
+        self.sizes = [r.n - r.start for r in self.runs]
+        self.n_eval = 0
+        self._filters: dict[tuple[float, float], tuple[np.ndarray, np.ndarray]] = {}
+        self._groups: dict[tuple[bytes, int], list[int]] = {}
+        for i, r in enumerate(self.runs):
+            self._groups.setdefault(_closed_key(r), []).append(i)
+        if backend == "python":
+            from plant.task import _target_vec, disturbance_at
+
+            self._targets = {}
+            for key, idx in self._groups.items():
+                r = self.runs[idx[0]]
+                t = np.arange(r.n + 1) * r.dt
+                self._targets[key] = (_target_vec.py_func(t, r.plant[5:]).T.copy(),
+                                      disturbance_at.py_func(0.0, r.plant, 5))
+
+    @property
+    def n_free(self) -> int:
+        return len(self.free)
+
+    def values(self, x: np.ndarray) -> dict[str, float]:
+        v = dict(self.fixed)
+        v.update(zip(self.free, (float(a) for a in x[: self.n_free])))
+        return v
+
+    def simulate(self, x: np.ndarray, n_ey: int, n_ephi: int) -> list[np.ndarray]:
+        """u_hat of every run (whole record): the pilot on the measured frames (open, pem)
+        or the simulated loop (closed)."""
+        self.n_eval += 1
+        v = self.values(x)
+        out: list[np.ndarray | None] = [None] * len(self.runs)
+        if self.method == "closed":
+            for key, idx in self._groups.items():
+                r = self.runs[idx[0]]
+                q = r.candidate(v, n_ey, n_ephi)
+                if self.backend == "python":
+                    tg, f0 = self._targets[key]
+                    uh = fk.closed_loop_u_py(r.plant, q, tg, r.table, f0, r.n)
+                else:
+                    uh = fk.closed_loop_u(r.plant, q, r.table, r.n)
+                for i in idx:
+                    out[i] = uh
+        else:
+            for i, r in enumerate(self.runs):
+                q = r.candidate(v, n_ey, n_ephi)
+                if self.backend == "python":
+                    out[i] = fk.open_loop_u_py(r.frames, q, r.plant)
+                else:
+                    out[i] = fk.open_loop_u(r.frames, q, r.plant)
+        return out  # type: ignore[return-value]
+
+    def _whiten(self, xn: np.ndarray, r: np.ndarray) -> np.ndarray:
+        """The prediction error of the noise model with parameters ``xn`` (none: r)."""
+        if not len(xn):
+            return r
+        key = (float(xn[0]), float(xn[1]))
+        f = self._filters.get(key)
+        if f is None:
+            f = fk.remnant_whitener(key[0], key[1], self.runs[0].dt)
+            if len(self._filters) > 64:
+                self._filters.clear()
+            self._filters[key] = f
+        if self.backend == "python":
+            from scipy.signal import lfilter
+
+            return lfilter(f[0], f[1], r)
+        return fk.arma_filter(f[0], f[1], r)
+
+    def raw(self, x: np.ndarray, n_ey: int, n_ephi: int) -> list[np.ndarray]:
+        """u - u_hat of every run, whole record, before the noise model."""
+        return [u - uh for u, uh in zip(self.u, self.simulate(x, n_ey, n_ephi))]
+
+    def _xn(self, x: np.ndarray) -> np.ndarray:
+        return self.noise_held if self.noise_held is not None else np.asarray(x[self.n_free:])
+
+    def residuals(self, x: np.ndarray, n_ey: int, n_ephi: int) -> np.ndarray:
+        xn = self._xn(x)
+        return np.concatenate([self._whiten(xn, e)[r.start:]
+                               for e, r in zip(self.raw(x, n_ey, n_ephi), self.runs)])
+
+    def jacobian(self, x: np.ndarray, n_ey: int, n_ephi: int) -> np.ndarray:
+        """Forward differences: one simulation per model parameter; the noise model's
+        columns only refilter the residual."""
+        xn = self._xn(x)
+        base = self.raw(x, n_ey, n_ephi)
+        m = sum(self.sizes)
+        jac = np.empty((m, x.size))
+        for j in range(x.size):
+            h = 1e-7 * max(abs(x[j]), 0.1)
+            xp = x.copy()
+            xp[j] = x[j] + h if x[j] + h <= self.ub[j] else x[j] - h
+            step = xp[j] - x[j]
+            col = []
+            if j < self.n_free:
+                sims = self.simulate(xp, n_ey, n_ephi)
+                for e0, uh, u, r in zip(base, sims, self.u, self.runs):
+                    col.append(self._whiten(xn, (u - uh - e0) / step)[r.start:])
+            else:
+                xnp = np.asarray(xp[self.n_free:])
+                for e0, r in zip(base, self.runs):
+                    col.append(((self._whiten(xnp, e0) - self._whiten(xn, e0)) / step)[r.start:])
+            jac[:, j] = np.concatenate(col)
+        return jac
+
+    def start_vector(self, values: dict[str, float]) -> np.ndarray:
+        x = [float(np.clip(values[k], *BOUNDS[k])) for k in self.free]
+        x += [float(np.clip(values[k], *NOISE_BOUNDS[k])) for k in self.noise]
+        return np.array(x)
+
+
+@dataclass
+class _Point:
+    n_ey: int
+    n_ephi: int
+    x: np.ndarray
+    cost: float
+    status: int
+    nfev: int
+    message: str
+    jac: np.ndarray | None = None
+
+
+def _solve(prob: Problem, x0: np.ndarray, n_ey: int, n_ephi: int, *,
+           plain: bool = False, loose: bool = False) -> _Point:
+    """least_squares at one delay pair; ``loose``: the delay search's cheaper tolerance."""
+    from scipy.optimize import least_squares
+
+    x0 = np.clip(x0, prob.lb, prob.ub)
+    if plain:  # scipy's own forward differences (the bench's plain alternative)
+        jac: Callable | str = "2-point"
+    else:
+        def jac(x):
+            return prob.jacobian(x, n_ey, n_ephi)
+    with np.errstate(all="ignore"):
+        try:
+            r = least_squares(lambda x: prob.residuals(x, n_ey, n_ephi), x0, jac=jac,
+                              bounds=(prob.lb, prob.ub), x_scale="jac",
+                              ftol=1e-5 if loose else 1e-8, xtol=1e-5 if loose else 1e-8,
+                              max_nfev=30 if loose else 200)
+        except ValueError as exc:  # residuals not finite at the start
+            return _Point(n_ey, n_ephi, x0, math.inf, -1, 0, str(exc))
+    cost = float(2.0 * r.cost) if np.isfinite(r.cost) else math.inf
+    return _Point(n_ey, n_ephi, r.x, cost, int(r.status), int(r.nfev), str(r.message), r.jac)
+
+
+# ----------------------------------------------------------------------------- start
+
+
+def _nms_tf(omega: float, zeta: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """H_nms's exact ZOH step as a transfer function (b, a) in q^-1."""
+    ad, bd = fk.nms_matrices(omega, zeta, dt)
+    a = np.array([1.0, -(ad[0, 0] + ad[1, 1]), ad[0, 0] * ad[1, 1] - ad[0, 1] * ad[1, 0]])
+    b = np.array([0.0, bd[0, 0], ad[0, 1] * bd[1, 0] - ad[1, 1] * bd[0, 0]])
+    return b, a
+
+
+def _base_signals(fr: np.ndarray) -> np.ndarray:
+    return np.array([
+        fr[:, ch.F_T_DDDOT], fr[:, ch.F_T_DDOT], fr[:, ch.PHI],
+        fr[:, ch.F_T_DDOT] - fr[:, ch.Y_DDOT], fr[:, ch.F_T_DOT] - fr[:, ch.Y_DOT],
+        fr[:, ch.E_Y],
+    ])
+
+
+def _from_products(c: np.ndarray, kcy_inv: float, kcphi_inv: float) -> dict | None:
+    """The gains from the seven products of the linear form (None if they make no
+    sense: K_e_phi or K_e_y not positive)."""
+    k_ephi = -c[2]
+    if not (k_ephi > 1e-6 and c[6] > 1e-9):
+        return None
+    k_ey = c[6] / k_ephi
+    return {"K_e_phi": k_ephi, "K_t_y": kcy_inv * c[1] / k_ephi, "K_e_y": k_ey,
+            "T_e_y_s": c[5] / c[6], "K_t_phi": kcphi_inv * c[4] / k_ey}
+
+
+@dataclass
+class ScanResult:
+    """The delay scan: residual sum of squares of the linear form per pair (NaN where not
+    computed, inf where its normal equations are singular), and the best pair of each of
+    the best distinct regions with the gains it implies (None: no sensible gains)."""
+
+    n_ey: np.ndarray
+    n_ephi: np.ndarray
+    rss: np.ndarray
+    candidates: list[tuple[tuple[int, int], dict[str, float] | None]]
+
+    @property
+    def best(self) -> tuple[int, int]:
+        return self.candidates[0][0]
+
+    def _profile(self) -> np.ndarray:
+        full = np.where(np.isnan(self.rss), np.inf, self.rss)
+        return full.min(axis=0)
+
+    def ephi_candidates(self, regions: int = 2, separation: int = 4) -> list[int]:
+        """The n_ephi of the best ``regions`` minima of the profile min over n_ey."""
+        prof = self._profile()
+        out: list[int] = []
+        for j in np.argsort(prof):
+            if not np.isfinite(prof[j]) or len(out) == regions:
+                break
+            if all(abs(int(self.n_ephi[j]) - o) >= separation for o in out):
+                out.append(int(self.n_ephi[j]))
+        return out or [int(self.n_ephi[0])]
+
+    def best_ey(self, n_ephi: int) -> int:
+        """The scan's best n_ey at this n_ephi."""
+        j = int(np.argmin(np.abs(self.n_ephi - n_ephi)))
+        col = np.where(np.isnan(self.rss[:, j]), np.inf, self.rss[:, j])
+        return int(self.n_ey[int(np.argmin(col))])
+
+
+def scan_delays(runs: Sequence[FitRun], values: dict[str, float], ey_range: Sequence[int],
+                ephi_range: Sequence[int], coarse: int = 2, regions: int = 3,
+                separation: int = 4) -> ScanResult:
+    """The delay pairs ranked by the linear least squares of the pilot's equation-error
+    form (module docstring), with H_nms at ``values`` (omega_nms, zeta_nms) and the
+    residual whitened by the noise model at ``values`` (omega_n, zeta_n): every
+    ``coarse``-th pair first, then every pair near the best ``regions`` pairs that lie
+    ``separation`` ticks or more apart; those regions' best pairs are the candidates."""
+    from scipy.signal import lfilter
+
+    r0 = runs[0]
+    b, a = _nms_tf(values["omega_nms"], values["zeta_nms"], r0.dt)
+    wn, wd = fk.remnant_whitener(values["omega_n"], values["zeta_n"], r0.dt)
+    prep = []
+    for r in runs:
+        sig = lfilter(b, a, _base_signals(r.frames), axis=1)
+        sig = np.ascontiguousarray(lfilter(wn, wd, sig, axis=1))
+        prep.append((sig, np.ascontiguousarray(lfilter(wn, wd, r.u)), r.start))
+    ey = np.asarray(list(ey_range), dtype=int)
+    ep = np.asarray(list(ephi_range), dtype=int)
+    rss = np.full((ey.size, ep.size), np.nan)
+    coefs: dict[tuple[int, int], np.ndarray] = {}
+
+    def one(i: int, j: int) -> None:
+        if not np.isnan(rss[i, j]):
+            return
+        g = np.zeros((7, 7))
+        h = np.zeros(7)
+        yy = 0.0
+        for sig, y, k0 in prep:
+            yy += fk.scan_gram(sig, y, max(k0, ey[i] + ep[j]), int(ey[i]), int(ep[j]), g, h)
+        val = math.inf
+        c = np.full(7, np.nan)
+        scale = np.sqrt(np.diag(g))
+        if np.all(scale > 0):
+            gs = g / np.outer(scale, scale)
+            if np.linalg.cond(gs) < 1e12:
+                c = np.linalg.solve(gs, h / scale) / scale
+                val = yy - float(h @ c)
+        rss[i, j] = val
+        coefs[(i, j)] = c
+
+    def regions_of(table: np.ndarray) -> list[tuple[int, int]]:
+        full = np.where(np.isnan(table), np.inf, table)
+        out: list[tuple[int, int]] = []
+        for o in np.argsort(full, axis=None):
+            if not np.isfinite(full.flat[o]) or len(out) == regions:
+                break
+            i, j = np.unravel_index(int(o), full.shape)
+            if all(max(abs(int(ey[i]) - int(ey[a_])), abs(int(ep[j]) - int(ep[b_])))
+                   >= separation for a_, b_ in out):
+                out.append((int(i), int(j)))
+        return out
+
+    for i in range(0, ey.size, coarse):
+        for j in range(0, ep.size, coarse):
+            one(i, j)
+    for ci, cj in regions_of(rss):
+        for i in range(max(0, ci - coarse), min(ey.size, ci + coarse + 1)):
+            for j in range(max(0, cj - coarse), min(ep.size, cj + coarse + 1)):
+                one(i, j)
+    cands = []
+    for i, j in regions_of(rss):
+        vals = _from_products(coefs[(i, j)], r0.K_c_y_inverse, r0.K_c_phi_inverse)
+        cands.append(((int(ey[i]), int(ep[j])), vals))
+    if not cands:
+        cands = [((int(ey[0]), int(ep[0])), None)]
+    return ScanResult(ey, ep, rss, cands)
+
+
+# ----------------------------------------------------------------------------- result
+
+
+@dataclass
+class FitResult:
+    """One fit (one run, or several pooled into one parameter set)."""
+
+    runs: list[str]
+    method: str
+    params: dict[str, float]
+    stderr: dict[str, float | None]
+    fixed: list[str]
+    vaf: float  # Eq. 22, the model simulated from the measured inputs
+    vaf_closed_loop: float  # Eq. 22, the whole loop simulated from f_t and f_dphi
+    converged: bool
+    message: str
+    cost: float
+    n_samples: int
+    delays_ticks: dict[str, int]
+    at_bounds: list[str]
+    hac_lags: int
+    nfev: int
+    evaluations: int
+    seconds: float
+    noise_model: dict[str, float] = field(default_factory=dict)
+    cov: np.ndarray | None = field(default=None, repr=False)
+    free: list[str] = field(default_factory=list)
+    frequency: dict | None = None
+
+    def to_dict(self) -> dict:
+        d = {
+            "runs": self.runs, "method": self.method,
+            "params": self.params if self.converged else None,
+            "stderr": self.stderr if self.converged else None,
+            "fixed": self.fixed, "vaf": self.vaf if self.converged else None,
+            "vaf_closed_loop": self.vaf_closed_loop if self.converged else None,
+            "converged": self.converged, "message": self.message,
+            "n_samples": self.n_samples, "delays_ticks": self.delays_ticks,
+            "at_bounds": self.at_bounds, "hac_lags": self.hac_lags, "nfev": self.nfev,
+            "evaluations": self.evaluations, "seconds": self.seconds,
+            "noise_model": self.noise_model,
+        }
+        if not self.converged:  # the numbers of a failed fit, marked as such
+            d["failed_estimate"] = {"params": self.params, "vaf": self.vaf}
+        if self.frequency is not None:
+            d["frequency"] = self.frequency
+        return d
+
+
+def _andrews_lags(scores: list[np.ndarray]) -> int:
+    """Andrews' (1991) AR(1) plug-in bandwidth of the Bartlett kernel over the score
+    columns of the runs (the HAC's number of lags)."""
+    num = den = 0.0
+    n = 0
+    for g in scores:
+        n += g.shape[0]
+        for j in range(g.shape[1]):
+            x = g[:, j] - g[:, j].mean()
+            if x.size < 3 or not np.any(x):
+                continue
+            rho = float(np.dot(x[1:], x[:-1]) / np.dot(x[:-1], x[:-1]))
+            rho = min(max(rho, -0.99), 0.99)
+            s2 = float(np.mean((x[1:] - rho * x[:-1]) ** 2))
+            num += 4.0 * rho**2 * s2**2 / ((1 - rho) ** 6 * (1 + rho) ** 2)
+            den += s2**2 / (1 - rho) ** 4
+    if den == 0.0:
+        return 0
+    alpha = num / den
+    n_run = n / max(len(scores), 1)
+    return int(min(max(math.ceil(1.1447 * (alpha * n_run) ** (1 / 3)), 1), n_run // 4))
+
+
+def hac_covariance(jac: np.ndarray, resid: np.ndarray, sizes: Sequence[int],
+                   lags: int | None = None) -> tuple[np.ndarray, int]:
+    """The Newey-West sandwich (J'J)^-1 S (J'J)^-1 of a least-squares fit whose residual
+    ``resid`` (rows: the runs' windows one after the other, ``sizes``) is autocorrelated;
+    S sums, per run, the Bartlett-weighted autocovariances of the scores J_t e_t up to
+    ``lags`` (default: Andrews' plug-in). Returns (covariance, lags)."""
+    scores = []
+    o = 0
+    for m in sizes:
+        scores.append(jac[o:o + m] * resid[o:o + m, None])
+        o += m
+    if lags is None:
+        lags = _andrews_lags(scores)
+    p = jac.shape[1]
+    s = np.zeros((p, p))
+    for g in scores:
+        s += g.T @ g
+        for lag in range(1, lags + 1):
+            w = 1.0 - lag / (lags + 1.0)
+            gam = g[lag:].T @ g[:-lag]
+            s += w * (gam + gam.T)
+    n = jac.shape[0]
+    s *= n / max(n - p, 1)
+    bread = np.linalg.pinv(jac.T @ jac)
+    return bread @ s @ bread, lags
+
+
+# ----------------------------------------------------------------------------- fit
+
+
+def _delay_range(run: FitRun, key: str, fixed: dict[str, float]) -> list[int]:
+    if key in fixed:
+        return [run.ticks(fixed[key])]
+    return list(range(0, run.ticks(DELAY_MAX_S[key]) + 1))
+
+
+def fit(runs: FitRun | Sequence[FitRun], method: str = DEFAULT_METHOD,
+        fixed: dict[str, float] | None = None, *, start: dict[str, float] | None = None,
+        delays: tuple[int, int] | None = None, backend: str = "compiled",
+        search: bool = True) -> FitResult:
+    """Fit the pilot model to one run or pool several into one parameter set.
+
+    ``fixed``: parameters held at a value (``--fix``); ``start``: start values (default:
+    the run's config, ``FitRun.defaults``) and ``delays`` (n_ey, n_ephi) the start pair
+    (default: from ``scan_delays``, with the config's pair as a further start);
+    ``search=False`` keeps the start pair."""
+    from threadpoolctl import threadpool_limits
+
+    # BLAS threads on these small, tall matrices only fight (25 ms an SVD instead of 1)
+    with threadpool_limits(1, user_api="blas"):
+        return _fit(runs, method, fixed, start, delays, backend, search)
+
+
+def _fit(runs, method, fixed, start, delays, backend, search) -> FitResult:
+    t0 = time.perf_counter()
+    runs = [runs] if isinstance(runs, FitRun) else list(runs)
+    if not runs:
+        raise UsageError("no runs to fit")
+    if len({r.dt for r in runs}) != 1:
+        raise UsageError("runs of different tick rates cannot be pooled")
+    for r in runs:
+        check_run(r)
+    fixed = check_fixed(fixed or {}, runs[0].dt)
+    prob = Problem(runs, method, fixed, backend)
+    r0 = runs[0]
+    base = dict(r0.defaults)
+    base.update(start or {})
+    base.update(fixed)
+    ey_rng = _delay_range(r0, "tau_e_y_s", fixed)
+    ep_rng = _delay_range(r0, "tau_e_phi_s", fixed)
+    lo_ey, hi_ey, lo_ep, hi_ep = ey_rng[0], ey_rng[-1], ep_rng[0], ep_rng[-1]
+
+    def inside(ny: int, nphi: int) -> tuple[int, int]:
+        return min(max(ny, lo_ey), hi_ey), min(max(nphi, lo_ep), hi_ep)
+
+    cfg_pair = inside(r0.ticks(base["tau_e_y_s"]), r0.ticks(base["tau_e_phi_s"]))
+    starts: list[tuple[dict[str, float], tuple[int, int]]] = []
+    if delays is not None:
+        starts.append((base, inside(*delays)))
+    else:
+        # tau_e_phi is well marked in the linear scan, tau_e_y hardly (its valley is flat):
+        # the scan's best n_ephi regions, each with the scan's n_ey and the config's
+        sc = scan_delays(runs, base, ey_rng, ep_rng)
+        for nphi in sc.ephi_candidates():
+            starts.append((base, (sc.best_ey(nphi), nphi)))
+        if all(pair != cfg_pair for _, pair in starts):
+            starts.append((base, cfg_pair))
+
+    held = {k: base[k] for k in NOISE}
+    search_prob = Problem(runs, method, fixed, backend, noise=held) if prob.noise else prob
+    # pem's whitened criterion is nearly flat along the feedforward gains far from the
+    # optimum (least_squares stops where it started, K_t 0.5): each start is first fitted
+    # by plain output error (``open``), whose criterion weighs the low frequencies, and
+    # then by the method's own criterion
+    pre = Problem(runs, "open", fixed, backend) if method == "pem" else None
+    cache: dict[tuple[int, int], _Point] = {}
+    best: _Point | None = None
+    for v, pair in starts:
+        x0 = search_prob.start_vector(v)
+        if pre is not None:
+            x0 = _solve(pre, pre.start_vector(v), *pair, loose=True).x
+        pt = _solve(search_prob, x0, *pair, loose=search)
+        if pair not in cache or pt.cost < cache[pair].cost:
+            cache[pair] = pt
+        if best is None or pt.cost < best.cost:
+            best = pt
+    assert best is not None
+    if search:  # pattern search over the whole-tick grid, warm starts from the best
+        for _ in range(MAX_MOVES):
+            moved = False
+            centre = best
+            for di in (-1, 0, 1):
+                for dj in (-1, 0, 1):
+                    pair = (centre.n_ey + di, centre.n_ephi + dj)
+                    if pair in cache or not (lo_ey <= pair[0] <= hi_ey
+                                             and lo_ep <= pair[1] <= hi_ep):
+                        continue
+                    pt = _solve(search_prob, centre.x, *pair, loose=True)
+                    cache[pair] = pt
+                    if pt.cost < best.cost:
+                        best, moved = pt, True
+            if not moved:
+                break
+    # the final fit at the chosen pair, the noise model's parameters free
+    x0 = best.x
+    if search_prob is not prob:
+        x0 = np.concatenate([best.x, [held[k] for k in NOISE]])
+    final = _solve(prob, x0, best.n_ey, best.n_ephi)
+    nfev = sum(p.nfev for p in cache.values()) + final.nfev
+    evals = prob.n_eval + search_prob.n_eval * (search_prob is not prob) + \
+        (pre.n_eval if pre is not None else 0)
+    return _result(prob, final, time.perf_counter() - t0, nfev, evals)
+
+
+def _result(prob: Problem, pt: _Point, seconds: float, nfev: int, evals: int) -> FitResult:
+    runs = prob.runs
+    r0 = runs[0]
+    v = prob.values(pt.x)
+    params = {k: v[k] for k in CONTINUOUS}
+    params["tau_e_y_s"] = pt.n_ey * r0.dt
+    params["tau_e_phi_s"] = pt.n_ephi * r0.dt
+    params = {k: float(params[k]) for k in NAMES}
+    converged = pt.status > 0 and math.isfinite(pt.cost)
+    if pt.status == 0:
+        pt.message = f"no convergence within {pt.nfev} evaluations"
+    message = pt.message if not converged else "converged"
+    stderr: dict[str, float | None] = dict.fromkeys(NAMES)
+    cov = None
+    lags = 0
+    if converged and pt.jac is not None:
+        resid = prob.residuals(pt.x, pt.n_ey, pt.n_ephi)
+        jac = np.asarray(pt.jac)
+        cov_all, lags = hac_covariance(jac, resid, prob.sizes)
+        cov = cov_all[: prob.n_free, : prob.n_free]
+        se = np.sqrt(np.maximum(np.diag(cov), 0.0))
+        if not np.all(np.isfinite(se)) or np.linalg.matrix_rank(jac) < jac.shape[1]:
+            converged = False
+            message = "the parameters are not identifiable from these data (singular Jacobian)"
+        for k, s in zip(prob.free, se):
+            stderr[k] = float(s)
+    at_bounds = [k for k, x in zip(prob.free, pt.x)
+                 if np.isclose(x, BOUNDS[k][0]) or np.isclose(x, BOUNDS[k][1])]
+    ey_max = r0.ticks(DELAY_MAX_S["tau_e_y_s"])
+    ep_max = r0.ticks(DELAY_MAX_S["tau_e_phi_s"])
+    if "tau_e_y_s" not in prob.fixed and pt.n_ey == ey_max:
+        at_bounds.append("tau_e_y_s")
+    if "tau_e_phi_s" not in prob.fixed and pt.n_ephi in (0, ep_max):
+        at_bounds.append("tau_e_phi_s")
+    # VAF of the model simulated from the measured inputs, and of the whole loop
+    sim_prob = Problem(runs, "open", {})
+    x_full = np.array([v[k] for k in CONTINUOUS])
+    vaf = _vaf(runs, sim_prob.simulate(x_full, pt.n_ey, pt.n_ephi))
+    closed = Problem(runs, "closed", {})
+    vaf_cl = _vaf(runs, closed.simulate(x_full, pt.n_ey, pt.n_ephi))
+    return FitResult(
+        runs=[r.name for r in runs], method=prob.method, params=params, stderr=stderr,
+        fixed=sorted(prob.fixed), vaf=vaf, vaf_closed_loop=vaf_cl, converged=converged,
+        message=message, cost=pt.cost, n_samples=sum(prob.sizes),
+        delays_ticks={"tau_e_y_s": pt.n_ey, "tau_e_phi_s": pt.n_ephi}, at_bounds=at_bounds,
+        hac_lags=lags, nfev=nfev, evaluations=evals, seconds=seconds,
+        noise_model={k: float(a) for k, a in zip(prob.noise, pt.x[prob.n_free:])},
+        cov=cov, free=list(prob.free),
+    )
+
+
+def _vaf(runs: Sequence[FitRun], sims: Sequence[np.ndarray]) -> float:
+    num = den = 0.0
+    for r, uh in zip(runs, sims):
+        u = r.u[r.start:]
+        e = u - uh[r.start:]
+        num += float(e @ e)
+        den += float(u @ u)
+    if not math.isfinite(num) or den == 0.0:
+        return float("nan")
+    return (1.0 - num / den) * 100.0
+
+
+# ----------------------------------------------------------------------------- frequency
+
+
+def parameters_of(result: FitResult, run: FitRun):
+    """The fitted set as ``theory.PilotParameters`` (Eq. 19's numbers)."""
+    from pilot_models.theory import PilotParameters
+
+    p = result.params
+    return PilotParameters(
+        K_t_y=p["K_t_y"], K_t_phi=p["K_t_phi"], K_e_phi=p["K_e_phi"],
+        tau_e_phi_s=p["tau_e_phi_s"], K_e_y=p["K_e_y"], T_e_y_s=p["T_e_y_s"],
+        tau_e_y_s=p["tau_e_y_s"], omega_nms=p["omega_nms"], zeta_nms=p["zeta_nms"],
+        K_c_phi_inverse=run.K_c_phi_inverse, K_c_y_inverse=run.K_c_y_inverse,
+        K_c_y=float(run.plant[_KCY]),
+    )
+
+
+#: The band over which the fitted model's Y_ft+ey is compared with the ARX estimate
+#: (rad/s): where f_t and f_dphi excite the loop (README, Fig. 8).
+BAND = (0.3, 6.0)
+
+
+def arx_comparison(result: FitResult, runs: Sequence[FitRun], na: int = 4, nb: int = 3,
+                   w: np.ndarray | None = None) -> dict:
+    """The fitted model's Y_ft+ey (Eq. 19) against the ARX estimate (the complex mean of
+    the runs' (B_ft + B_ey)/A, delays by the delay rule), on a frequency grid, and the
+    largest mismatch over ``BAND`` (dB, deg)."""
+    from pilot_models import theory as th
+    from pilot_models.arx import NK_MAX, ArxData, choose_delays
+
+    w = th.frequency_grid(0.1, 30.0, 60) if w is None else np.asarray(w)
+    frf = []
+    arx = []
+    for r in runs:
+        d = ArxData(r.u, r.frames[:, ch.F_T], r.frames[:, ch.E_Y], start=r.start, na_max=na,
+                    lags_ft=(0, NK_MAX + nb - 1), lags_ey=(0, NK_MAX + nb - 1), dt=r.dt)
+        m = choose_delays(d, na, nb).model
+        arx.append({"nk_ft": m.nk_ft, "nk_ey": m.nk_ey, "vaf": m.vaf, "stable": m.stable})
+        frf.append(th.arx_responses(m, w)[2])
+    est = np.mean(frf, axis=0)
+    model = th.theory_ft_ey(w, parameters_of(result, runs[0]))
+    band = (w >= BAND[0]) & (w <= BAND[1])
+    db, deg = th.mismatch(model[band], est[band]) if band.any() else (math.nan, math.nan)
+    return {
+        "w": w.tolist(), "band_rad_s": list(BAND),
+        "model": {"mag_db": th.magnitude_db(model).tolist(),
+                  "phase_deg": th.phase_deg(model).tolist()},
+        "arx": {"mag_db": th.magnitude_db(est).tolist(),
+                "phase_deg": th.phase_deg(est, model).tolist(),
+                "na": na, "nb": nb, "runs": arx},
+        "mismatch_db": db, "mismatch_deg": deg,
+    }
+
+
+# ----------------------------------------------------------------------------- studies
+
+
+def truth_of(cfg: PilotConfig, model: str) -> dict[str, float]:
+    """The parameters of the config's set ``model`` (what a fit of its runs should find)."""
+    pc = cfg.pilot
+    ff = pc.sets[model]
+    return {"K_e_phi": pc.K_e_phi, "tau_e_phi_s": pc.tau_e_phi_s, "K_e_y": pc.K_e_y,
+            "T_e_y_s": pc.T_e_y_s, "tau_e_y_s": pc.tau_e_y_s, "omega_nms": pc.omega_nms,
+            "zeta_nms": pc.zeta_nms, "K_t_y": ff.K_t_y, "K_t_phi": ff.K_t_phi}
+
+
+def model_runs(cfg: PilotConfig, model: str, seeds: Sequence[int],
+               duration_s: float | None = None) -> list[FitRun]:
+    """Runs of a model pilot with remnant from the batch kernel (the samples of
+    ``lrsim headless --pilot MODEL --seed S``), as FitRuns."""
+    from pilot_models.batch import simulate
+
+    return [FitRun.from_frames(simulate(cfg, model, remnant=True, seed=int(s),
+                                        duration_s=duration_s), cfg, f"{model}-{s}")
+            for s in seeds]
+
+
+def compare_methods(cfg: PilotConfig, models: Sequence[str] = ("FB", "RFF", "LFF", "RLFF"),
+                    seeds: Sequence[int] = range(10), methods: Sequence[str] = METHODS,
+                    duration_s: float | None = None, progress=None) -> dict:
+    """Each method on model data: per model, the per-run estimates' mean minus the truth
+    (bias), their spread (std over seeds) and the median reported stderr, per parameter."""
+    out: dict = {"seeds": list(seeds), "models": {}}
+    for model in models:
+        runs = model_runs(cfg, model, seeds, duration_s)
+        truth = truth_of(cfg, model)
+        out["models"][model] = {"truth": truth}
+        for method in methods:
+            t0 = time.perf_counter()
+            res = [fit(r, method) for r in runs]
+            ok = [x for x in res if x.converged]
+            est = {k: np.array([x.params[k] for x in ok]) for k in NAMES}
+            se = {k: [x.stderr[k] for x in ok if x.stderr[k] is not None] for k in NAMES}
+            out["models"][model][method] = {
+                "converged": len(ok), "seconds": time.perf_counter() - t0,
+                "bias": {k: float(est[k].mean() - truth[k]) if ok else None for k in NAMES},
+                "spread": {k: float(est[k].std(ddof=1)) if len(ok) > 1 else None
+                           for k in NAMES},
+                "median_stderr": {k: float(np.median(se[k])) if se[k] else None
+                                  for k in NAMES},
+                "vaf": float(np.mean([x.vaf for x in ok])) if ok else None,
+            }
+            if progress is not None:
+                progress(model, method, out["models"][model][method])
+    return out
+
+
+def bench_fit(cfg: PilotConfig, model: str = "RLFF", seed: int = 0,
+              duration_s: float | None = None, repeats: int = 3,
+              alt_repeats: int | None = None) -> dict:
+    """One run's fit with the compiled kernels (the whole ``fit``: scan, starts, delay
+    search, standard errors; median of ``repeats``) against the plain alternative: scipy
+    ``least_squares`` with its own forward differences over the pure-Python simulation of
+    the same model, same data, from the same start and at the delays the fast fit found
+    (no delay search, which favours the alternative). Returns the timings and the ratio."""
+    import statistics
+
+    run = model_runs(cfg, model, [seed], duration_s)[0]
+    fit(run)  # warm-up: compiled code loaded
+    times = []
+    res = None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        res = fit(run)
+        times.append(time.perf_counter() - t0)
+    assert res is not None
+    ny, nphi = res.delays_ticks["tau_e_y_s"], res.delays_ticks["tau_e_phi_s"]
+    prob_py = Problem([run], DEFAULT_METHOD, {}, backend="python")
+    x0 = prob_py.start_vector(run.defaults)
+    alt_times = []
+    pt = None
+    for _ in range(alt_repeats or repeats):
+        t0 = time.perf_counter()
+        pt = _solve(prob_py, x0, ny, nphi, plain=True)
+        alt_times.append(time.perf_counter() - t0)
+    assert pt is not None
+    agree = max(abs(a - res.params[k]) for k, a in zip(prob_py.free, pt.x))
+    fast = statistics.median(times)
+    alt = statistics.median(alt_times)
+    return {
+        "model": model, "seed": seed, "samples": run.n, "method": DEFAULT_METHOD,
+        "fit_s": fast, "plain_scipy_python_s": alt, "ratio": alt / fast,
+        "repeats": repeats, "alt_repeats": alt_repeats or repeats,
+        "alt_nfev": pt.nfev, "fit_evaluations": res.evaluations,
+        "max_param_difference": float(agree),
+    }
+
+
+__all__ = [
+    "BAND", "BOUNDS", "CONTINUOUS", "DEFAULT_METHOD", "FitError", "FitResult",
+    "FitRun", "METHODS", "MIN_WINDOW_S", "NAMES", "Problem", "ScanResult", "arx_comparison",
+    "bench_fit", "check_fixed", "check_run", "compare_methods", "fit", "hac_covariance",
+    "NOISE", "model_runs", "truth_of", "parameters_of", "scan_delays",
+]
