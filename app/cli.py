@@ -19,6 +19,7 @@ COMMANDS = (
     "export",
     "summary",
     "identify",
+    "fit",
     "analyze",
     "reproduce",
     "calibrate",

@@ -57,7 +57,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -82,12 +82,20 @@ NOISE_BOUNDS = {"omega_n": (3.0, 60.0), "zeta_n": (0.05, 2.0)}
 #: feedforward gains may come out negative (a fit reports what it finds).
 CONTINUOUS = ("K_e_phi", "K_e_y", "T_e_y_s", "omega_nms", "zeta_nms", "K_t_y", "K_t_phi")
 BOUNDS = {
-    "K_e_phi": (0.0, 50.0), "K_e_y": (0.0, 10.0), "T_e_y_s": (0.0, 20.0),
+    # K_e_phi >= 0.25 (a tenth of Table 1's): the pilot closes the roll loop (the paper's
+    # serial model). Near K_e_phi = 0 the model has a second family of fits (no roll
+    # feedback, tau_e_phi at the grid's end, K_t_y 1.2-2.3) that a few LFF runs with
+    # remnant reach, one of them with a lower criterion than the truth's
+    "K_e_phi": (0.25, 50.0), "K_e_y": (0.0, 10.0), "T_e_y_s": (0.0, 20.0),
     "omega_nms": (1.0, 100.0), "zeta_nms": (0.01, 5.0),
     "K_t_y": (-10.0, 10.0), "K_t_phi": (-10.0, 10.0),
 }
 #: Delay grid: tau_e_y_s in [0, 0.4] s, tau_e_phi_s in [0, 0.6] s (whole ticks).
 DELAY_MAX_S = {"tau_e_y_s": 0.4, "tau_e_phi_s": 0.6}
+#: (ftol, xtol) of the delay search's fits. The criterion is mostly the remnant's own
+#: energy: two delay pairs differ by 1e-4 of it or less, so a looser ftol ranks pairs by
+#: how far their fits got, not by how well they fit.
+LOOSE_TOL = (1e-9, 1e-6)
 #: The delay search's pattern search stops after this many moves.
 MAX_MOVES = 8
 #: The start's feedforward gains (``FitRun.from_frames``).
@@ -392,7 +400,8 @@ def _solve(prob: Problem, x0: np.ndarray, n_ey: int, n_ephi: int, *,
         try:
             r = least_squares(lambda x: prob.residuals(x, n_ey, n_ephi), x0, jac=jac,
                               bounds=(prob.lb, prob.ub), x_scale="jac",
-                              ftol=1e-5 if loose else 1e-8, xtol=1e-5 if loose else 1e-8,
+                              ftol=LOOSE_TOL[0] if loose else 1e-10,
+                              xtol=LOOSE_TOL[1] if loose else 1e-8,
                               max_nfev=30 if loose else 200)
         except ValueError as exc:  # residuals not finite at the start
             return _Point(n_ey, n_ephi, x0, math.inf, -1, 0, str(exc))
@@ -468,23 +477,21 @@ class ScanResult:
 
 
 def scan_delays(runs: Sequence[FitRun], values: dict[str, float], ey_range: Sequence[int],
-                ephi_range: Sequence[int], coarse: int = 2, regions: int = 3,
+                ephi_range: Sequence[int], coarse: int = 3, regions: int = 3,
                 separation: int = 4) -> ScanResult:
     """The delay pairs ranked by the linear least squares of the pilot's equation-error
     form (module docstring), with H_nms at ``values`` (omega_nms, zeta_nms) and the
     residual whitened by the noise model at ``values`` (omega_n, zeta_n): every
     ``coarse``-th pair first, then every pair near the best ``regions`` pairs that lie
     ``separation`` ticks or more apart; those regions' best pairs are the candidates."""
-    from scipy.signal import lfilter
-
     r0 = runs[0]
     b, a = _nms_tf(values["omega_nms"], values["zeta_nms"], r0.dt)
     wn, wd = fk.remnant_whitener(values["omega_n"], values["zeta_n"], r0.dt)
     prep = []
     for r in runs:
-        sig = lfilter(b, a, _base_signals(r.frames), axis=1)
-        sig = np.ascontiguousarray(lfilter(wn, wd, sig, axis=1))
-        prep.append((sig, np.ascontiguousarray(lfilter(wn, wd, r.u)), r.start))
+        sig = fk.arma_filter_rows(b, a, np.ascontiguousarray(_base_signals(r.frames)))
+        sig = fk.arma_filter_rows(wn, wd, sig)
+        prep.append((sig, fk.arma_filter(wn, wd, np.ascontiguousarray(r.u)), r.start))
     ey = np.asarray(list(ey_range), dtype=int)
     ep = np.asarray(list(ephi_range), dtype=int)
     rss = np.full((ey.size, ep.size), np.nan)
@@ -740,10 +747,32 @@ def _fit(runs, method, fixed, start, delays, backend, search) -> FitResult:
     nfev = sum(p.nfev for p in cache.values()) + final.nfev
     evals = prob.n_eval + search_prob.n_eval * (search_prob is not prob) + \
         (pre.n_eval if pre is not None else 0)
-    return _result(prob, final, time.perf_counter() - t0, nfev, evals)
+    return _result(prob, final, time.perf_counter() - t0, nfev, evals, cache)
 
 
-def _result(prob: Problem, pt: _Point, seconds: float, nfev: int, evals: int) -> FitResult:
+def delay_spread(cache: Mapping[tuple[int, int], _Point], n: int, n_free: int,
+                 dt: float) -> tuple[np.ndarray, float, float] | None:
+    """The spread that the choice of delays adds, from every delay pair the search fitted:
+    each pair weighted by its likelihood relative to the best, exp(-(N/2) ln(c/c_min)) for
+    a residual sum of squares c over N samples (a Gaussian, white residual: exact for pem,
+    approximate for open and closed). Returns the weighted variances of the free
+    parameters and the standard deviations of tau_e_y_s and tau_e_phi_s (None: fewer than
+    two pairs)."""
+    pts = [p for p in cache.values() if math.isfinite(p.cost) and p.cost > 0]
+    if len(pts) < 2:
+        return None
+    logc = np.log([p.cost for p in pts])
+    w = np.exp(-0.5 * n * (logc - logc.min()))
+    w /= w.sum()
+    x = np.array([p.x[:n_free] for p in pts])
+    var = w @ (x - w @ x) ** 2
+    ny = np.array([p.n_ey for p in pts]) * dt
+    nphi = np.array([p.n_ephi for p in pts]) * dt
+    return var, float(np.sqrt(w @ (ny - w @ ny) ** 2)), float(np.sqrt(w @ (nphi - w @ nphi) ** 2))
+
+
+def _result(prob: Problem, pt: _Point, seconds: float, nfev: int, evals: int,
+            cache: Mapping[tuple[int, int], _Point] | None = None) -> FitResult:
     runs = prob.runs
     r0 = runs[0]
     v = prob.values(pt.x)
@@ -764,9 +793,20 @@ def _result(prob: Problem, pt: _Point, seconds: float, nfev: int, evals: int) ->
         cov_all, lags = hac_covariance(jac, resid, prob.sizes)
         cov = cov_all[: prob.n_free, : prob.n_free]
         se = np.sqrt(np.maximum(np.diag(cov), 0.0))
-        if not np.all(np.isfinite(se)) or np.linalg.matrix_rank(jac) < jac.shape[1]:
+        # the model's own columns must be of full rank (the noise model's vanish when the
+        # data are noise-free: pinv leaves them out of the model's block)
+        jm = jac[:, : prob.n_free]
+        if not np.all(np.isfinite(se)) or np.linalg.matrix_rank(jm) < jm.shape[1]:
             converged = False
             message = "the parameters are not identifiable from these data (singular Jacobian)"
+        # the delays are chosen, not known: add the spread of the estimates over the
+        # delay pairs the search fitted, weighted by their likelihood (``delay_spread``)
+        spread = delay_spread(cache or {}, sum(prob.sizes), prob.n_free, r0.dt)
+        if spread is not None:
+            se = np.sqrt(se**2 + spread[0])
+            for k, s in zip(("tau_e_y_s", "tau_e_phi_s"), spread[1:]):
+                if k not in prob.fixed:
+                    stderr[k] = s
         for k, s in zip(prob.free, se):
             stderr[k] = float(s)
     at_bounds = [k for k, x in zip(prob.free, pt.x)
@@ -916,15 +956,19 @@ def compare_methods(cfg: PilotConfig, models: Sequence[str] = ("FB", "RFF", "LFF
 def bench_fit(cfg: PilotConfig, model: str = "RLFF", seed: int = 0,
               duration_s: float | None = None, repeats: int = 3,
               alt_repeats: int | None = None) -> dict:
-    """One run's fit with the compiled kernels (the whole ``fit``: scan, starts, delay
-    search, standard errors; median of ``repeats``) against the plain alternative: scipy
-    ``least_squares`` with its own forward differences over the pure-Python simulation of
-    the same model, same data, from the same start and at the delays the fast fit found
-    (no delay search, which favours the alternative). Returns the timings and the ratio."""
+    """The fit of one model run with the compiled kernels against the plain alternative,
+    scipy ``least_squares`` with its own forward differences over the pure-Python
+    simulation of the same model (``fit_kernels.*_py``): the same data, the same start
+    (the output-error stage's result at the delays the whole fit chose) and the same
+    criterion, medians of ``repeats``. Also the whole ``fit`` (scan, starts, delay search,
+    standard errors) as ``lrsim fit`` runs it, start-up excluded. Returns the timings and
+    the ratios."""
     import statistics
 
+    from threadpoolctl import threadpool_limits
+
     run = model_runs(cfg, model, [seed], duration_s)[0]
-    fit(run)  # warm-up: compiled code loaded
+    fit(run)  # warm-up: the compiled code loaded
     times = []
     res = None
     for _ in range(repeats):
@@ -933,24 +977,35 @@ def bench_fit(cfg: PilotConfig, model: str = "RLFF", seed: int = 0,
         times.append(time.perf_counter() - t0)
     assert res is not None
     ny, nphi = res.delays_ticks["tau_e_y_s"], res.delays_ticks["tau_e_phi_s"]
-    prob_py = Problem([run], DEFAULT_METHOD, {}, backend="python")
-    x0 = prob_py.start_vector(run.defaults)
-    alt_times = []
-    pt = None
-    for _ in range(alt_repeats or repeats):
-        t0 = time.perf_counter()
-        pt = _solve(prob_py, x0, ny, nphi, plain=True)
-        alt_times.append(time.perf_counter() - t0)
+    with threadpool_limits(1, user_api="blas"):
+        pre = Problem([run], "open", {})
+        x_open = _solve(pre, pre.start_vector(run.defaults), ny, nphi, loose=True).x
+        x0 = np.concatenate([x_open, [run.defaults[k] for k in NOISE]])
+        fast_prob = Problem([run], DEFAULT_METHOD, {})
+        solve_times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            pt_fast = _solve(fast_prob, x0, ny, nphi)
+            solve_times.append(time.perf_counter() - t0)
+        prob_py = Problem([run], DEFAULT_METHOD, {}, backend="python")
+        alt_times = []
+        pt = None
+        for _ in range(alt_repeats or repeats):
+            t0 = time.perf_counter()
+            pt = _solve(prob_py, x0, ny, nphi, plain=True)
+            alt_times.append(time.perf_counter() - t0)
     assert pt is not None
-    agree = max(abs(a - res.params[k]) for k, a in zip(prob_py.free, pt.x))
-    fast = statistics.median(times)
+    agree = float(np.max(np.abs(pt.x[: fast_prob.n_free] - pt_fast.x[: fast_prob.n_free])))
+    solve = statistics.median(solve_times)
     alt = statistics.median(alt_times)
+    whole = statistics.median(times)
     return {
         "model": model, "seed": seed, "samples": run.n, "method": DEFAULT_METHOD,
-        "fit_s": fast, "plain_scipy_python_s": alt, "ratio": alt / fast,
+        "delays_ticks": [ny, nphi], "fit_s": whole, "solve_s": solve,
+        "plain_scipy_python_s": alt, "ratio": alt / solve, "ratio_vs_whole_fit": alt / whole,
         "repeats": repeats, "alt_repeats": alt_repeats or repeats,
-        "alt_nfev": pt.nfev, "fit_evaluations": res.evaluations,
-        "max_param_difference": float(agree),
+        "solve_nfev": pt_fast.nfev, "alt_nfev": pt.nfev,
+        "max_param_difference": agree,
     }
 
 

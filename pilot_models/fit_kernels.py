@@ -266,17 +266,27 @@ def scan_gram(sig: np.ndarray, y: np.ndarray, k0: int, n_ey: int, n_ephi: int,
 
 @njit
 def arma_filter(num: np.ndarray, den: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """e = num(q^-1) / den(q^-1) r with monic polynomials (num[0] = den[0] = 1), zero
-    before sample 0: the whitening filter of ``pilot_models.fit``'s noise model."""
+    """e = num(q^-1) / den(q^-1) r with den[0] = 1, zero before sample 0 (what
+    ``scipy.signal.lfilter(num, den, r)`` gives, a test holds them together; importing
+    scipy.signal alone costs half a second of a fit's start-up)."""
     n = r.shape[0]
     out = np.empty(n)
     for k in range(n):
-        acc = r[k]
-        for j in range(1, min(num.shape[0], k + 1)):
+        acc = 0.0
+        for j in range(min(num.shape[0], k + 1)):
             acc += num[j] * r[k - j]
         for j in range(1, min(den.shape[0], k + 1)):
             acc -= den[j] * out[k - j]
         out[k] = acc
+    return out
+
+
+@njit
+def arma_filter_rows(num: np.ndarray, den: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """``arma_filter`` along each row of a 2-D array."""
+    out = np.empty_like(x)
+    for i in range(x.shape[0]):
+        out[i] = arma_filter(num, den, x[i])
     return out
 
 

@@ -1,0 +1,264 @@
+"""The pilot-model fit (``pilot_models.fit``) over run files and sessions: reading a run for
+it, fitting many runs on both cores, a subject's measurement runs pooled, and the figure of
+the feedforward gains K_t_y and K_t_phi per subject for the analysis report.
+
+``fit_files`` is what ``lrsim fit`` prints; ``fit_subject`` and ``feedforward_figure`` are
+for ``lrsim analyze`` (they read a session folder as ``sessions.report.load_folder`` does).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+
+from pilot_models.fit import (
+    DEFAULT_METHOD,
+    NAMES,
+    FitError,
+    FitResult,
+    FitRun,
+    arx_comparison,
+    check_fixed,
+    fit,
+)
+from plant.errors import UsageError
+
+#: Channels the fit reads (every run file of lrsim has them).
+NEEDED = ("u", "stick", "phi", "y_dot", "y_ddot", "e_y", "f_t", "f_t_dot", "f_t_ddot",
+          "f_t_dddot")
+#: Workers of a many-run fit (the machine's two cores).
+WORKERS = 2
+
+
+def load_fit_run(path: str | Path) -> FitRun:
+    """A run file as a ``FitRun``: its frames, window and the config of its header. Any
+    problem (not a run file, channels missing) -> UsageError naming the file."""
+    from sessions.runfile import read_run
+
+    p = Path(path)
+    if not p.is_file():
+        raise UsageError(f"{p}: no such run file")
+    try:
+        run = read_run(p)
+    except UsageError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - any reader failure is "not a run file"
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise UsageError(f"{p}: not a readable run file: {msg}") from None
+    missing = [c for c in NEEDED if c not in run.channels]
+    if missing:
+        raise UsageError(f"{p}: the run file has no {', '.join(missing)} channel")
+    cfg = run.config
+    frames = run.frames()
+    for a, b in run.bad_ticks:  # ticks a damaged file does not vouch for
+        frames[a:b] = np.nan
+    return FitRun.from_frames(frames, cfg, name=str(p), start=run.measurement_start_tick)
+
+
+def parse_fix(items: Sequence[str]) -> dict[str, float]:
+    """``--fix NAME=VALUE`` items -> {name: value}; bad ones -> UsageError (one line)."""
+    out: dict[str, str] = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        if not sep or not name:
+            raise UsageError(f"--fix {item}: expected NAME=VALUE, e.g. omega_nms=12")
+        if name not in NAMES:
+            raise UsageError(f"--fix {name}: not a parameter of the pilot model "
+                             f"({', '.join(NAMES)})")
+        try:
+            float(value)
+        except ValueError:
+            raise UsageError(f"--fix {item}: {value.strip()!r} is not a number") from None
+        out[name] = value
+    return check_fixed(out)
+
+
+def _fit_one(job: tuple) -> tuple[dict | None, str | None]:
+    """A worker's job: (path or FitRun, method, fixed, na, nb) -> (row, error)."""
+    src, method, fixed, na, nb = job
+    try:
+        run = load_fit_run(src) if not isinstance(src, FitRun) else src
+        res = fit(run, method, fixed)
+        return result_row(res, [run], na, nb), None
+    except FitError as exc:
+        return None, str(exc)
+
+
+def result_row(res: FitResult, runs: Sequence[FitRun], na: int = 4, nb: int = 3) -> dict:
+    """A fit as a JSON row, with its Y_ft+ey against ARX(na, nb) if it converged."""
+    row = res.to_dict()
+    row["file"] = runs[0].name if len(runs) == 1 else None
+    if res.converged:
+        try:
+            row["frequency"] = arx_comparison(res, runs, na, nb)
+        except (ValueError, np.linalg.LinAlgError) as exc:
+            row["frequency"] = {"error": f"no ARX estimate: {exc}"}
+    return row
+
+
+def fit_files(paths: Sequence[str | Path | FitRun], method: str = DEFAULT_METHOD,
+              fixed: Mapping[str, float] | None = None, *, na: int = 4, nb: int = 3,
+              workers: int = 1, pooled: bool = True) -> dict:
+    """Each run fitted on its own (``workers`` processes) and, if ``pooled``, all of them
+    into one parameter set. Every file is read and checked before any fit (a bad one:
+    UsageError). Returns {"runs": [...], "pooled": {...}, "seconds": ...}."""
+    t0 = time.perf_counter()
+    fixed = dict(fixed or {})
+    runs = [p if isinstance(p, FitRun) else load_fit_run(p) for p in paths]
+    if not runs:
+        raise UsageError("no run files given")
+    from pilot_models.fit import check_run
+
+    for r in runs:
+        check_run(r)
+        check_fixed(fixed, r.dt)
+    jobs = [(r, method, fixed, na, nb) for r in runs]
+    rows = _map(jobs, workers)
+    out: dict = {"method": method, "runs": [], "fixed": fixed}
+    for row, err in rows:
+        if err is not None:
+            raise FitError(err)
+        out["runs"].append(row)
+    if pooled:
+        if len(runs) == 1:
+            out["pooled"] = dict(out["runs"][0])
+        else:
+            res = fit(runs, method, fixed)
+            out["pooled"] = result_row(res, runs, na, nb)
+        out["pooled"]["file"] = None
+        out["pooled"]["n_runs"] = len(runs)
+    out["seconds"] = time.perf_counter() - t0
+    return out
+
+
+def _map(jobs: list[tuple], workers: int) -> list[tuple[dict | None, str | None]]:
+    if workers <= 1 or len(jobs) <= 1:
+        return [_fit_one(j) for j in jobs]
+    # each worker fits with one BLAS thread (pilot_models.fit); spawn keeps numba and
+    # the BLAS pools of the parent out of the children
+    import multiprocessing as mp
+    from concurrent.futures import ProcessPoolExecutor
+
+    ctx = mp.get_context("spawn")
+    with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx) as ex:
+        return list(ex.map(_fit_one, jobs))
+
+
+# ----------------------------------------------------------------------------- subjects
+
+
+def subject_name(folder: Path) -> str:
+    """The subject of a session folder: session.yaml's ``subject``, else ``sub-<ID>`` of
+    the path, else the folder's name."""
+    from sessions.session import read_sidecar
+
+    try:
+        doc = read_sidecar(folder)
+    except Exception:  # noqa: BLE001 - a missing or odd sidecar only loses the name
+        doc = None
+    if isinstance(doc, dict):
+        for key in ("subject", "subject_id"):
+            if isinstance(doc.get(key), str) and doc[key]:
+                return doc[key]
+    for part in reversed(folder.resolve().parts):
+        if part.startswith("sub-"):
+            return part[4:]
+    return folder.name
+
+
+def fit_subject(folder: str | Path, method: str = DEFAULT_METHOD,
+                fixed: Mapping[str, float] | None = None, *, workers: int = 1,
+                na: int = 4, nb: int = 3) -> dict:
+    """Every measurement run of a session folder (complete runs of kind "measurement",
+    as ``lrsim analyze`` counts them) fitted on its own and pooled into the subject's
+    parameter set. Runs that cannot be fitted (too short, stick at its stop) are listed
+    under ``skipped`` with the reason. Returns {"subject", "folder", "runs", "pooled",
+    "skipped", "seconds"}; "pooled" is None when no run could be fitted."""
+    from pilot_models.fit import check_run
+    from sessions.report import load_folder
+
+    t0 = time.perf_counter()
+    d = Path(folder)
+    sigs = load_folder(d)
+    meas = [s for s in sigs if s.complete and s.kind == "measurement"]
+    runs: list[FitRun] = []
+    skipped: list[dict] = []
+    for s in meas:
+        try:
+            r = load_fit_run(s.meta.get("path", d / s.name))
+            check_run(r)
+        except FitError as exc:
+            skipped.append({"file": s.name, "reason": str(exc)})
+            continue
+        runs.append(r)
+    out = {"subject": subject_name(d), "folder": str(d), "runs": [], "pooled": None,
+           "skipped": skipped}
+    if runs:
+        res = fit_files(runs, method, fixed, na=na, nb=nb, workers=workers)
+        out["runs"] = res["runs"]
+        out["pooled"] = res["pooled"]
+    out["seconds"] = time.perf_counter() - t0
+    return out
+
+
+def fit_subjects(folders: Sequence[str | Path], method: str = DEFAULT_METHOD,
+                 fixed: Mapping[str, float] | None = None, *,
+                 workers: int = WORKERS) -> list[dict]:
+    """``fit_subject`` for each folder, the runs' fits spread over ``workers`` processes."""
+    return [fit_subject(f, method, fixed, workers=workers) for f in folders]
+
+
+def feedforward_figure(subjects: Sequence[Mapping] | Mapping[str, Mapping], z: float = 1.96):
+    """K_t_y and K_t_phi per subject (the pooled fit of each subject's measurement runs)
+    with +-z standard errors, and each run's estimate as a small dot; dashed lines at
+    Table 1's values 0 and 1.
+    ``subjects``: ``fit_subject`` results, or a mapping name -> result. A subject whose fit
+    did not converge is drawn as a grey cross at 0 with "n.c." and no error bar."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    items = list(subjects.items()) if isinstance(subjects, Mapping) else \
+        [(s.get("subject", f"S{i + 1}"), s) for i, s in enumerate(subjects)]
+    fig, axes = plt.subplots(1, 2, figsize=(9, 3.8), sharex=True)
+    x = np.arange(len(items))
+    for ax, key, label in ((axes[0], "K_t_y", "K_t_y (lateral feedforward)"),
+                           (axes[1], "K_t_phi", "K_t_phi (roll feedforward)")):
+        for lvl in (0.0, 1.0):
+            ax.axhline(lvl, color="0.7", lw=1, ls="--", zorder=0)
+        for i, (_name, res) in enumerate(items):
+            pooled = res.get("pooled") if isinstance(res, Mapping) else None
+            for row in (res.get("runs") or []) if isinstance(res, Mapping) else []:
+                p = row.get("params") if row.get("converged") else None
+                if p is not None:
+                    ax.plot(i + 0.18, p[key], ".", color="C0", alpha=0.35, ms=4)
+            ok = pooled is not None and pooled.get("converged") and pooled.get("params")
+            if ok:
+                v = pooled["params"][key]
+                se = (pooled.get("stderr") or {}).get(key)
+                err = z * se if se is not None and math.isfinite(se) else None
+                ax.errorbar(i, v, yerr=err, fmt="o", color="C3", capsize=4, ms=6)
+            else:
+                ax.plot(i, 0.0, "x", color="0.5", ms=8)
+                ax.annotate("n.c.", (i, 0.0), textcoords="offset points", xytext=(4, 4),
+                            fontsize=7, color="0.4")
+        ax.set_title(label, fontsize=10)
+        ax.set_xticks(x, [str(n) for n, _ in items])
+        ax.set_xlabel("subject")
+        ax.grid(alpha=0.3, axis="y")
+    axes[0].set_ylabel(f"gain (pooled fit, ±{z:g} s.e.; dots: runs)")
+    fig.suptitle("Feedforward gains of the fitted pilot model per subject", fontsize=11)
+    fig.tight_layout()
+    return fig
+
+
+__all__ = [
+    "NEEDED", "WORKERS", "feedforward_figure", "fit_files", "fit_subject", "fit_subjects",
+    "load_fit_run", "parse_fix", "result_row", "subject_name",
+]

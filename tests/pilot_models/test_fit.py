@@ -1,0 +1,246 @@
+"""The pilot-model fit (pilot_models.fit): its kernels against the model pilot's own loop and
+their plain-Python twins, exact recovery from noise-free runs, recovery with remnant (a small
+version of the report's study), the HAC standard errors against a known truth, and the
+refusals."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.signal import lfilter
+
+from pilot_models import fit as F
+from pilot_models import fit_kernels as fk
+from pilot_models.batch import disturbance_terms, simulate
+from pilot_models.model_pilot import pack_pilot
+from plant import channels as ch
+from plant.errors import UsageError
+from plant.helicopter import pack_plant
+from plant.task import disturbance, target
+
+
+def _truth_q(cfg, model):
+    return pack_pilot(cfg, model, remnant=False)
+
+
+@pytest.mark.parametrize("model", ["FB", "RLFF"])
+def test_kernels_are_the_model_pilots_loop(cfg, model):
+    """closed_loop_u at Table 1's set is the batch kernel's u (noise-free) bit for bit;
+    open_loop_u fed that run's frames gives its u again; ``candidate`` of the truth is
+    ``pack_pilot``'s vector."""
+    fr = simulate(cfg, model, remnant=False)
+    p = pack_plant(cfg)
+    q = _truth_q(cfg, model)
+    run = F.FitRun.from_frames(fr, cfg)
+    v = F.truth_of(cfg, model)
+    qc = run.candidate(v, 10, 25)
+    np.testing.assert_array_equal(qc, q)
+    d = disturbance_terms(p, len(fr))
+    np.testing.assert_array_equal(fk.closed_loop_u(p, q, d, len(fr)), fr[:, ch.U])
+    np.testing.assert_array_equal(fk.open_loop_u(fr, q, p), fr[:, ch.U])
+
+
+def test_python_twins_agree_with_the_kernels(cfg):
+    """The plain-Python simulations (the bench's alternative) give the kernels' numbers, the
+    closed loop from the target and disturbance alone, the open loop on remnant frames."""
+    n = 1500
+    fr = simulate(cfg, "RLFF", remnant=True, seed=2, duration_s=n * cfg.timing.dt)
+    p = pack_plant(cfg)
+    v = dict(F.truth_of(cfg, "RLFF"), K_e_phi=2.1, omega_nms=10.0, K_t_phi=0.7)
+    q = F.FitRun.from_frames(fr, cfg).candidate(v, 7, 31)
+    d = disturbance_terms(p, n)
+    tg = target(np.arange(n + 1) * cfg.timing.dt, cfg).T
+    u_py = fk.closed_loop_u_py(p, q, tg, d, float(disturbance(0.0, cfg)), n)
+    np.testing.assert_allclose(u_py, fk.closed_loop_u(p, q, d, n), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(fk.open_loop_u_py(fr, q, p), fk.open_loop_u(fr, q, p),
+                               rtol=0, atol=1e-12)
+
+
+def test_filters_and_the_remnant_whitener(cfg):
+    """arma_filter is lfilter; the whitener of Eq. 20's filter turns the recorded remnant
+    into white noise (autocorrelation < 0.05 at every lag up to 20, where the remnant's is
+    0.995 at lag 1)."""
+    rng = np.random.default_rng(1)
+    x = rng.standard_normal(500)
+    b, a = np.array([0.0, 0.3, -0.1]), np.array([1.0, -1.2, 0.5])
+    np.testing.assert_allclose(fk.arma_filter(b, a, x), lfilter(b, a, x), atol=1e-12)
+    fr = simulate(cfg, "FB", remnant=True, seed=0)
+    n = fr[:, ch.REMNANT]
+    num, den = fk.remnant_whitener(cfg.remnant.omega_n, cfg.remnant.zeta_n, cfg.timing.dt)
+    w = fk.arma_filter(num, den, n)[10:]
+
+    def acf(z, lag):
+        return float(np.dot(z[lag:], z[:-lag]) / np.dot(z, z))
+
+    assert acf(n, 1) > 0.99
+    assert max(abs(acf(w, lag)) for lag in range(1, 21)) < 0.05
+
+
+@pytest.mark.parametrize("method", F.METHODS)
+def test_noise_free_runs_give_table_1_exactly(cfg, method):
+    """Without remnant every criterion is zero at the truth: the fit, from its own start
+    and delay search, returns Table 1's values and the delays in ticks (10, 25)."""
+    for model in ("LFF", "RFF"):
+        run = F.FitRun.from_frames(simulate(cfg, model, remnant=False, duration_s=20.0), cfg)
+        res = F.fit(run, method)
+        assert res.converged, res.message
+        assert res.delays_ticks == {"tau_e_y_s": 10, "tau_e_phi_s": 25}
+        truth = F.truth_of(cfg, model)
+        for k in F.NAMES:
+            assert res.params[k] == pytest.approx(truth[k], abs=1e-4), (model, method, k)
+        assert res.vaf > 99.999
+
+
+def test_pooled_fit_with_remnant_tells_the_models_apart(cfg):
+    """The report's study, small: 2 runs of 30 s with remnant of FB and of RLFF, pooled.
+    Each recovers its K_t_y, K_t_phi within 0.3, K_e_phi within 20 %, tau_e_phi within
+    50 ms, every error within 4 standard errors (HAC); the two are told apart."""
+    got = {}
+    for model in ("FB", "RLFF"):
+        runs = F.model_runs(cfg, model, [0, 1], duration_s=30.0)
+        res = F.fit(runs)
+        assert res.converged and res.method == "pem" and len(res.runs) == 2
+        truth = F.truth_of(cfg, model)
+        for k, tol in (("K_t_y", 0.3), ("K_t_phi", 0.3), ("K_e_phi", 0.5)):
+            err = res.params[k] - truth[k]
+            assert abs(err) < tol, (model, k, res.params[k])
+            assert abs(err) < 4.0 * res.stderr[k], (model, k, err, res.stderr[k])
+        assert abs(res.params["tau_e_phi_s"] - 0.25) <= 0.05 + 1e-9
+        assert res.stderr["tau_e_phi_s"] is None and res.stderr["K_t_y"] > 0
+        assert 60.0 < res.vaf < 100.0
+        got[model] = res.params
+    assert got["RLFF"]["K_t_y"] - got["FB"]["K_t_y"] > 0.6
+    assert got["RLFF"]["K_t_phi"] - got["FB"]["K_t_phi"] > 0.4
+
+
+def test_open_loop_output_error_is_biased_pem_is_not(cfg):
+    """The closed-loop bias the fit's default avoids: on FB runs with remnant (4 seeds of
+    30 s) the open-loop output error puts K_e_phi more than 10 % low on average, pem within
+    10 %."""
+    runs = F.model_runs(cfg, "FB", range(4), duration_s=30.0)
+    mean = {m: np.mean([F.fit(r, m).params["K_e_phi"] for r in runs]) for m in ("open", "pem")}
+    assert mean["open"] < 0.9 * 2.5
+    assert abs(mean["pem"] / 2.5 - 1.0) < 0.1
+
+
+def test_hac_covariance_against_a_known_truth():
+    """Least squares with AR(1) errors (rho 0.9, a coloured residual like the remnant's):
+    over 200 replications the HAC standard error is within 30 % of the estimates' true
+    spread, while the plain (J'J)^-1 sigma^2 one is less than half of it."""
+    rng = np.random.default_rng(7)
+    n, rho = 2000, 0.9
+    t = np.arange(n) / n
+    jac = np.column_stack([np.ones(n), np.sin(6 * t), t])
+    est, hac, plain = [], [], []
+    for _ in range(200):
+        e = lfilter([1.0], [1.0, -rho], rng.standard_normal(n))
+        y = jac @ np.array([1.0, 2.0, -1.0]) + e
+        beta, *_ = np.linalg.lstsq(jac, y, rcond=None)
+        r = y - jac @ beta
+        cov, lags = F.hac_covariance(jac, r, [n])
+        est.append(beta)
+        hac.append(np.sqrt(np.diag(cov)))
+        plain.append(np.sqrt(np.diag(np.linalg.inv(jac.T @ jac)) * (r @ r) / (n - 3)))
+        assert lags >= 10
+    spread = np.std(est, axis=0)
+    assert np.all(np.abs(np.median(hac, axis=0) / spread - 1.0) < 0.3)
+    assert np.all(np.median(plain, axis=0) / spread < 0.5)
+    # no lags: White's sandwich, and with a white residual it is the plain estimate
+    e = rng.standard_normal(n)
+    cov0, _ = F.hac_covariance(jac, e, [n], lags=0)
+    white = np.linalg.inv(jac.T @ jac) @ ((jac * e[:, None] ** 2).T @ jac) \
+        @ np.linalg.inv(jac.T @ jac) * n / (n - 3)
+    np.testing.assert_allclose(cov0, white, rtol=1e-10)
+
+
+def test_fixed_parameters_stay_and_have_no_stderr(cfg):
+    run = F.FitRun.from_frames(simulate(cfg, "RLFF", remnant=True, seed=1, duration_s=20.0),
+                               cfg)
+    res = F.fit(run, fixed={"omega_nms": 12.0, "zeta_nms": 0.2, "tau_e_y_s": 0.1})
+    assert res.params["omega_nms"] == 12.0 and res.params["zeta_nms"] == 0.2
+    assert res.delays_ticks["tau_e_y_s"] == 10
+    assert res.stderr["omega_nms"] is None and res.stderr["tau_e_y_s"] is None
+    assert sorted(res.fixed) == ["omega_nms", "tau_e_y_s", "zeta_nms"]
+
+
+def test_runs_that_cannot_be_fitted_are_refused(cfg):
+    short = F.FitRun.from_frames(simulate(cfg, "FB", remnant=True, duration_s=12.0), cfg)
+    with pytest.raises(F.FitError, match="too short"):
+        F.fit(short)
+    fr = simulate(cfg, "FB", remnant=True, duration_s=20.0)
+    smax = cfg.stick.max_deflection_rad
+    pinned = fr.copy()
+    pinned[800:1400, ch.STICK] = smax
+    pinned[800:1400, ch.U] = smax * cfg.stick.gain
+    with pytest.raises(F.FitError, match="at its stop for 40 %"):
+        F.fit(F.FitRun.from_frames(pinned, cfg))
+    torn = fr.copy()
+    torn[1000:1100] = np.nan
+    with pytest.raises(F.FitError, match="not finite"):
+        F.fit(F.FitRun.from_frames(torn, cfg))
+    still = fr.copy()
+    still[:, ch.U] = 0.0
+    with pytest.raises(F.FitError, match="u is zero"):
+        F.fit(F.FitRun.from_frames(still, cfg))
+
+
+@pytest.mark.parametrize("fixed, msg", [
+    ({"K_x": 1.0}, "not a parameter"),
+    ({"K_e_phi": "abc"}, "not a number"),
+    ({"K_e_phi": math.nan}, "not a finite number"),
+    ({"tau_e_phi_s": 0.255}, "whole number of ticks"),
+    ({"omega_nms": 500.0}, "within"),
+])
+def test_bad_fixed_values(fixed, msg):
+    with pytest.raises(UsageError, match=msg):
+        F.check_fixed(fixed, 0.01)
+
+
+def test_a_fit_that_does_not_converge_says_so(cfg, monkeypatch):
+    """least_squares stopping at its evaluation limit: converged False, no params or
+    stderr in the JSON row (the numbers are kept apart, marked as a failed estimate)."""
+    run = F.FitRun.from_frames(simulate(cfg, "LFF", remnant=True, duration_s=20.0), cfg)
+    real = F._solve
+
+    def capped(prob, x0, n_ey, n_ephi, **kw):
+        pt = real(prob, x0, n_ey, n_ephi, **kw)
+        pt.status, pt.message = 0, "max_nfev"
+        return pt
+
+    monkeypatch.setattr(F, "_solve", capped)
+    res = F.fit(run)
+    assert not res.converged and "no convergence" in res.message
+    d = res.to_dict()
+    assert d["params"] is None and d["stderr"] is None and d["vaf"] is None
+    assert d["failed_estimate"]["params"]["K_t_y"] == res.params["K_t_y"]
+
+
+def test_arx_comparison_of_a_noise_free_fit(cfg):
+    """The fitted model's Y_ft+ey against the ARX estimate: noise-free LFF at ARX(3,3)
+    (the order that represents it, README) agrees within 0.5 dB / 5 deg over the band."""
+    run = F.FitRun.from_frames(simulate(cfg, "LFF", remnant=False, duration_s=30.0), cfg)
+    res = F.fit(run)
+    cmp = F.arx_comparison(res, [run], 3, 3)
+    assert len(cmp["w"]) == len(cmp["model"]["mag_db"]) == len(cmp["arx"]["phase_deg"])
+    assert cmp["mismatch_db"] < 0.5 and cmp["mismatch_deg"] < 5.0
+
+
+def test_bench_fit_tiny(cfg):
+    """bench_fit's dict: both timings, the ratio, and the same answer both ways."""
+    r = F.bench_fit(cfg, "RLFF", seed=0, duration_s=11.0, repeats=1)
+    assert {"fit_s", "solve_s", "plain_scipy_python_s", "ratio", "samples"} <= set(r)
+    assert r["fit_s"] > 0 and r["plain_scipy_python_s"] > 0
+    assert r["ratio"] == pytest.approx(r["plain_scipy_python_s"] / r["solve_s"])
+    assert r["ratio"] > 1.0
+    assert r["samples"] == 1100 and r["max_param_difference"] < 0.05
+
+
+def test_compare_methods_tiny(cfg):
+    res = F.compare_methods(cfg, ["LFF"], [0, 1], ["pem", "closed"], duration_s=15.0)
+    row = res["models"]["LFF"]
+    assert row["truth"]["K_t_y"] == 1.0
+    for m in ("pem", "closed"):
+        assert row[m]["converged"] == 2
+        assert set(row[m]["bias"]) == set(F.NAMES)
