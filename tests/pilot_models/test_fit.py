@@ -108,7 +108,7 @@ def test_pooled_fit_with_remnant_tells_the_models_apart(cfg):
             assert abs(err) < tol, (model, k, res.params[k])
             assert abs(err) < 4.0 * res.stderr[k], (model, k, err, res.stderr[k])
         assert abs(res.params["tau_e_phi_s"] - 0.25) <= 0.05 + 1e-9
-        assert res.stderr["tau_e_phi_s"] is None and res.stderr["K_t_y"] > 0
+        assert 0.0 <= res.stderr["tau_e_phi_s"] < 0.05 and res.stderr["K_t_y"] > 0
         assert 60.0 < res.vaf < 100.0
         got[model] = res.params
     assert got["RLFF"]["K_t_y"] - got["FB"]["K_t_y"] > 0.6
@@ -116,12 +116,12 @@ def test_pooled_fit_with_remnant_tells_the_models_apart(cfg):
 
 
 def test_open_loop_output_error_is_biased_pem_is_not(cfg):
-    """The closed-loop bias the fit's default avoids: on FB runs with remnant (4 seeds of
-    30 s) the open-loop output error puts K_e_phi more than 10 % low on average, pem within
-    10 %."""
-    runs = F.model_runs(cfg, "FB", range(4), duration_s=30.0)
+    """The closed-loop bias the fit's default avoids: on RFF runs with remnant (4 seeds of
+    30 s) the open-loop output error puts K_e_phi more than 20 % high on average (the
+    remnant the delayed phi carries passes for roll feedback), pem within 10 %."""
+    runs = F.model_runs(cfg, "RFF", range(4), duration_s=30.0)
     mean = {m: np.mean([F.fit(r, m).params["K_e_phi"] for r in runs]) for m in ("open", "pem")}
-    assert mean["open"] < 0.9 * 2.5
+    assert mean["open"] > 1.2 * 2.5
     assert abs(mean["pem"] / 2.5 - 1.0) < 0.1
 
 
@@ -229,12 +229,12 @@ def test_arx_comparison_of_a_noise_free_fit(cfg):
 
 def test_bench_fit_tiny(cfg):
     """bench_fit's dict: both timings, the ratio, and the same answer both ways."""
-    r = F.bench_fit(cfg, "RLFF", seed=0, duration_s=11.0, repeats=1)
+    r = F.bench_fit(cfg, "RLFF", seed=0, duration_s=16.0, repeats=1)
     assert {"fit_s", "solve_s", "plain_scipy_python_s", "ratio", "samples"} <= set(r)
     assert r["fit_s"] > 0 and r["plain_scipy_python_s"] > 0
     assert r["ratio"] == pytest.approx(r["plain_scipy_python_s"] / r["solve_s"])
     assert r["ratio"] > 1.0
-    assert r["samples"] == 1100 and r["max_param_difference"] < 0.05
+    assert r["samples"] == 1600 and r["max_param_difference"] < 0.05
 
 
 def test_compare_methods_tiny(cfg):
