@@ -79,12 +79,13 @@ def parse_fix(items: Sequence[str]) -> dict[str, float]:
 
 
 def _fit_one(job: tuple) -> tuple[dict | None, str | None]:
-    """A worker's job: (path or FitRun, method, fixed, na, nb) -> (row, error)."""
+    """A worker's job: (FitRun or list of FitRuns to pool, method, fixed, na, nb) ->
+    (JSON row, None) or (None, the reason it cannot be fitted)."""
     src, method, fixed, na, nb = job
+    runs = list(src) if isinstance(src, (list, tuple)) else [src]
     try:
-        run = load_fit_run(src) if not isinstance(src, FitRun) else src
-        res = fit(run, method, fixed)
-        return result_row(res, [run], na, nb), None
+        res = fit(runs, method, fixed)
+        return result_row(res, runs, na, nb), None
     except FitError as exc:
         return None, str(exc)
 
@@ -101,37 +102,53 @@ def result_row(res: FitResult, runs: Sequence[FitRun], na: int = 4, nb: int = 3)
     return row
 
 
+def _load_checked(paths: Sequence[str | Path | FitRun], fixed: Mapping[str, float]
+                  ) -> list[FitRun]:
+    from pilot_models.fit import check_run
+
+    runs = [p if isinstance(p, FitRun) else load_fit_run(p) for p in paths]
+    for r in runs:
+        check_run(r)
+        check_fixed(dict(fixed), r.dt)
+    return runs
+
+
+def _jobs(runs: list[FitRun], method: str, fixed: dict, na: int, nb: int,
+          pooled: bool) -> list[tuple]:
+    jobs = [(r, method, fixed, na, nb) for r in runs]
+    if pooled and len(runs) > 1:
+        jobs.append((runs, method, fixed, na, nb))
+    return jobs
+
+
+def _assemble(runs: list[FitRun], rows: list[tuple[dict | None, str | None]],
+              method: str, fixed: dict, pooled: bool) -> dict:
+    out: dict = {"method": method, "runs": [], "fixed": fixed}
+    for _row, err in rows:
+        if err is not None:
+            raise FitError(err)
+    out["runs"] = [row for row, _ in rows[: len(runs)]]
+    if pooled:
+        out["pooled"] = dict(rows[-1][0] if len(runs) > 1 else out["runs"][0])
+        out["pooled"]["file"] = None
+        out["pooled"]["n_runs"] = len(runs)
+    return out
+
+
 def fit_files(paths: Sequence[str | Path | FitRun], method: str = DEFAULT_METHOD,
               fixed: Mapping[str, float] | None = None, *, na: int = 4, nb: int = 3,
               workers: int = 1, pooled: bool = True) -> dict:
-    """Each run fitted on its own (``workers`` processes) and, if ``pooled``, all of them
-    into one parameter set. Every file is read and checked before any fit (a bad one:
-    UsageError). Returns {"runs": [...], "pooled": {...}, "seconds": ...}."""
+    """Each run fitted on its own and, if ``pooled``, all of them into one parameter set,
+    the fits spread over ``workers`` processes. Every file is read and checked before any
+    fit (a bad one: UsageError). Returns {"method", "runs": [...], "pooled": {...},
+    "fixed", "seconds"}."""
     t0 = time.perf_counter()
     fixed = dict(fixed or {})
-    runs = [p if isinstance(p, FitRun) else load_fit_run(p) for p in paths]
+    runs = _load_checked(paths, fixed)
     if not runs:
         raise UsageError("no run files given")
-    from pilot_models.fit import check_run
-
-    for r in runs:
-        check_run(r)
-        check_fixed(fixed, r.dt)
-    jobs = [(r, method, fixed, na, nb) for r in runs]
-    rows = _map(jobs, workers)
-    out: dict = {"method": method, "runs": [], "fixed": fixed}
-    for row, err in rows:
-        if err is not None:
-            raise FitError(err)
-        out["runs"].append(row)
-    if pooled:
-        if len(runs) == 1:
-            out["pooled"] = dict(out["runs"][0])
-        else:
-            res = fit(runs, method, fixed)
-            out["pooled"] = result_row(res, runs, na, nb)
-        out["pooled"]["file"] = None
-        out["pooled"]["n_runs"] = len(runs)
+    rows = _map(_jobs(runs, method, fixed, na, nb, pooled), workers)
+    out = _assemble(runs, rows, method, fixed, pooled)
     out["seconds"] = time.perf_counter() - t0
     return out
 
@@ -140,13 +157,22 @@ def _map(jobs: list[tuple], workers: int) -> list[tuple[dict | None, str | None]
     if workers <= 1 or len(jobs) <= 1:
         return [_fit_one(j) for j in jobs]
     # each worker fits with one BLAS thread (pilot_models.fit); spawn keeps numba and
-    # the BLAS pools of the parent out of the children
+    # the BLAS pools of the parent out of the children. The largest jobs (pools) first.
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor
 
+    order = sorted(range(len(jobs)), key=lambda i: -_size(jobs[i][0]))
     ctx = mp.get_context("spawn")
+    out: list = [None] * len(jobs)
     with ProcessPoolExecutor(max_workers=min(workers, len(jobs)), mp_context=ctx) as ex:
-        return list(ex.map(_fit_one, jobs))
+        futs = {i: ex.submit(_fit_one, jobs[i]) for i in order}
+        for i, f in futs.items():
+            out[i] = f.result()
+    return out
+
+
+def _size(src) -> int:
+    return len(src) if isinstance(src, (list, tuple)) else 1
 
 
 # ----------------------------------------------------------------------------- subjects
@@ -171,6 +197,27 @@ def subject_name(folder: Path) -> str:
     return folder.name
 
 
+def _subject_runs(folder: Path, fixed: Mapping[str, float]) -> tuple[list[FitRun], list]:
+    """The measurement runs of a session folder that can be fitted, and the skipped."""
+    from pilot_models.fit import check_run
+    from sessions.report import load_folder
+
+    runs: list[FitRun] = []
+    skipped: list[dict] = []
+    for s in load_folder(folder):
+        if not (s.complete and s.kind == "measurement"):
+            continue
+        try:
+            r = load_fit_run(s.meta.get("path", folder / s.name))
+            check_run(r)
+            check_fixed(dict(fixed), r.dt)
+        except FitError as exc:
+            skipped.append({"file": s.name, "reason": str(exc)})
+            continue
+        runs.append(r)
+    return runs, skipped
+
+
 def fit_subject(folder: str | Path, method: str = DEFAULT_METHOD,
                 fixed: Mapping[str, float] | None = None, *, workers: int = 1,
                 na: int = 4, nb: int = 3) -> dict:
@@ -179,38 +226,35 @@ def fit_subject(folder: str | Path, method: str = DEFAULT_METHOD,
     parameter set. Runs that cannot be fitted (too short, stick at its stop) are listed
     under ``skipped`` with the reason. Returns {"subject", "folder", "runs", "pooled",
     "skipped", "seconds"}; "pooled" is None when no run could be fitted."""
-    from pilot_models.fit import check_run
-    from sessions.report import load_folder
-
-    t0 = time.perf_counter()
-    d = Path(folder)
-    sigs = load_folder(d)
-    meas = [s for s in sigs if s.complete and s.kind == "measurement"]
-    runs: list[FitRun] = []
-    skipped: list[dict] = []
-    for s in meas:
-        try:
-            r = load_fit_run(s.meta.get("path", d / s.name))
-            check_run(r)
-        except FitError as exc:
-            skipped.append({"file": s.name, "reason": str(exc)})
-            continue
-        runs.append(r)
-    out = {"subject": subject_name(d), "folder": str(d), "runs": [], "pooled": None,
-           "skipped": skipped}
-    if runs:
-        res = fit_files(runs, method, fixed, na=na, nb=nb, workers=workers)
-        out["runs"] = res["runs"]
-        out["pooled"] = res["pooled"]
-    out["seconds"] = time.perf_counter() - t0
-    return out
+    return fit_subjects([folder], method, fixed, workers=workers, na=na, nb=nb)[0]
 
 
 def fit_subjects(folders: Sequence[str | Path], method: str = DEFAULT_METHOD,
-                 fixed: Mapping[str, float] | None = None, *,
-                 workers: int = WORKERS) -> list[dict]:
-    """``fit_subject`` for each folder, the runs' fits spread over ``workers`` processes."""
-    return [fit_subject(f, method, fixed, workers=workers) for f in folders]
+                 fixed: Mapping[str, float] | None = None, *, workers: int = WORKERS,
+                 na: int = 4, nb: int = 3) -> list[dict]:
+    """``fit_subject`` of each folder, every run's and every pool's fit in one pool of
+    ``workers`` processes (pools first: they take longest)."""
+    t0 = time.perf_counter()
+    fixed = dict(fixed or {})
+    subjects = []
+    jobs: list[tuple] = []
+    for f in folders:
+        d = Path(f)
+        runs, skipped = _subject_runs(d, fixed)
+        js = _jobs(runs, method, fixed, na, nb, pooled=True) if runs else []
+        subjects.append((d, runs, skipped, len(jobs), len(js)))
+        jobs.extend(js)
+    rows = _map(jobs, workers)
+    out = []
+    for d, runs, skipped, k, m in subjects:
+        res = {"subject": subject_name(d), "folder": str(d), "runs": [], "pooled": None,
+               "skipped": skipped}
+        if runs:
+            part = _assemble(runs, rows[k:k + m], method, fixed, pooled=True)
+            res["runs"], res["pooled"] = part["runs"], part["pooled"]
+        res["seconds"] = time.perf_counter() - t0
+        out.append(res)
+    return out
 
 
 def feedforward_figure(subjects: Sequence[Mapping] | Mapping[str, Mapping], z: float = 1.96):
