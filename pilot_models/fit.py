@@ -662,9 +662,11 @@ def fit(runs: FitRun | Sequence[FitRun], method: str = DEFAULT_METHOD,
     the run's config, ``FitRun.defaults``) and ``delays`` (n_ey, n_ephi) the start pair
     (default: from ``scan_delays``, with the config's pair as a further start);
     ``search=False`` keeps the start pair."""
+    import scipy.optimize  # noqa: F401 - loads scipy's BLAS before it is limited
     from threadpoolctl import threadpool_limits
 
-    # BLAS threads on these small, tall matrices only fight (25 ms an SVD instead of 1)
+    # BLAS threads on these small, tall matrices only fight (25 ms an SVD instead of 1);
+    # the limit applies to the libraries loaded when it is set
     with threadpool_limits(1, user_api="blas"):
         return _fit(runs, method, fixed, start, delays, backend, search)
 
@@ -868,21 +870,45 @@ def parameters_of(result: FitResult, run: FitRun):
 BAND = (0.3, 6.0)
 
 
+def _arx_common_delay(d, na: int, nb: int, nk_max: int):
+    """ARX(na, nb) at the common delay 0..nk_max with the highest simulated VAF among the
+    stable fits (any, if none is stable), refitted from the samples."""
+    from pilot_models.arx import fit_arx, schur_stable
+
+    best = None
+    for nk in range(nk_max + 1):
+        m = d.fit(na, nb, nk, with_vaf=False, with_cov=False)
+        stable = bool(schur_stable(m.a))
+        v = d.vaf_of(m.a, m.b_ft, m.b_ey, nk, nk)
+        key = (stable, v if np.isfinite(v) else -np.inf)
+        if best is None or key > best[0]:
+            best = (key, nk)
+    nk = best[1]
+    return fit_arx(d.u, d.f_t, d.e_y, na, nb, nk, start=d.start, dt=d.dt)
+
+
 def arx_comparison(result: FitResult, runs: Sequence[FitRun], na: int = 4, nb: int = 3,
                    w: np.ndarray | None = None) -> dict:
     """The fitted model's Y_ft+ey (Eq. 19) against the ARX estimate (the complex mean of
-    the runs' (B_ft + B_ey)/A, delays by the delay rule), on a frequency grid, and the
-    largest mismatch over ``BAND`` (dB, deg)."""
+    the runs' (B_ft + B_ey)/A at the best stable common delay nk_ft = nk_ey of 0..40), on a
+    frequency grid, and the largest mismatch over ``BAND`` (dB, deg)."""
+    import scipy.linalg  # noqa: F401 - loads scipy's BLAS before it is limited
+    from threadpoolctl import threadpool_limits
+
     from pilot_models import theory as th
-    from pilot_models.arx import NK_MAX, ArxData, choose_delays
+    from pilot_models.arx import NK_MAX, ArxData
 
     w = th.frequency_grid(0.1, 30.0, 60) if w is None else np.asarray(w)
     frf = []
     arx = []
     for r in runs:
-        d = ArxData(r.u, r.frames[:, ch.F_T], r.frames[:, ch.E_Y], start=r.start, na_max=na,
-                    lags_ft=(0, NK_MAX + nb - 1), lags_ey=(0, NK_MAX + nb - 1), dt=r.dt)
-        m = choose_delays(d, na, nb).model
+        with threadpool_limits(1, user_api="blas"):
+            d = ArxData(r.u, r.frames[:, ch.F_T], r.frames[:, ch.E_Y], start=r.start,
+                        na_max=na, lags_ft=(0, NK_MAX + nb - 1), lags_ey=(0, NK_MAX + nb - 1),
+                        dt=r.dt)
+            # the delay rule's first step, the best stable common delay (its pair search,
+            # 41 x 41 fits, would be half the fit's time for a curve to compare against)
+            m = _arx_common_delay(d, na, nb, NK_MAX)
         arx.append({"nk_ft": m.nk_ft, "nk_ey": m.nk_ey, "vaf": m.vaf, "stable": m.stable})
         frf.append(th.arx_responses(m, w)[2])
     est = np.mean(frf, axis=0)
@@ -965,6 +991,7 @@ def bench_fit(cfg: PilotConfig, model: str = "RLFF", seed: int = 0,
     the ratios."""
     import statistics
 
+    import scipy.optimize  # noqa: F401 - loads scipy's BLAS before it is limited
     from threadpoolctl import threadpool_limits
 
     run = model_runs(cfg, model, [seed], duration_s)[0]
