@@ -655,23 +655,24 @@ def _delay_range(run: FitRun, key: str, fixed: dict[str, float]) -> list[int]:
 def fit(runs: FitRun | Sequence[FitRun], method: str = DEFAULT_METHOD,
         fixed: dict[str, float] | None = None, *, start: dict[str, float] | None = None,
         delays: tuple[int, int] | None = None, backend: str = "compiled",
-        search: bool = True) -> FitResult:
+        search: bool = True, plain: bool = False) -> FitResult:
     """Fit the pilot model to one run or pool several into one parameter set.
 
     ``fixed``: parameters held at a value (``--fix``); ``start``: start values (default:
     the run's config, ``FitRun.defaults``) and ``delays`` (n_ey, n_ephi) the start pair
     (default: from ``scan_delays``, with the config's pair as a further start);
-    ``search=False`` keeps the start pair."""
+    ``search=False`` keeps the start pair. ``backend="python", plain=True`` is the same
+    fit over the plain-Python simulations with scipy's own differences (``bench_fit``)."""
     import scipy.optimize  # noqa: F401 - loads scipy's BLAS before it is limited
     from threadpoolctl import threadpool_limits
 
     # BLAS threads on these small, tall matrices only fight (25 ms an SVD instead of 1);
     # the limit applies to the libraries loaded when it is set
     with threadpool_limits(1, user_api="blas"):
-        return _fit(runs, method, fixed, start, delays, backend, search)
+        return _fit(runs, method, fixed, start, delays, backend, search, plain)
 
 
-def _fit(runs, method, fixed, start, delays, backend, search) -> FitResult:
+def _fit(runs, method, fixed, start, delays, backend, search, plain) -> FitResult:
     t0 = time.perf_counter()
     runs = [runs] if isinstance(runs, FitRun) else list(runs)
     if not runs:
@@ -718,8 +719,8 @@ def _fit(runs, method, fixed, start, delays, backend, search) -> FitResult:
     for v, pair in starts:
         x0 = search_prob.start_vector(v)
         if pre is not None:
-            x0 = _solve(pre, pre.start_vector(v), *pair, loose=True).x
-        pt = _solve(search_prob, x0, *pair, loose=search)
+            x0 = _solve(pre, pre.start_vector(v), *pair, loose=True, plain=plain).x
+        pt = _solve(search_prob, x0, *pair, loose=search, plain=plain)
         if pair not in cache or pt.cost < cache[pair].cost:
             cache[pair] = pt
         if best is None or pt.cost < best.cost:
@@ -735,7 +736,7 @@ def _fit(runs, method, fixed, start, delays, backend, search) -> FitResult:
                     if pair in cache or not (lo_ey <= pair[0] <= hi_ey
                                              and lo_ep <= pair[1] <= hi_ep):
                         continue
-                    pt = _solve(search_prob, centre.x, *pair, loose=True)
+                    pt = _solve(search_prob, centre.x, *pair, loose=True, plain=plain)
                     cache[pair] = pt
                     if pt.cost < best.cost:
                         best, moved = pt, True
@@ -745,7 +746,7 @@ def _fit(runs, method, fixed, start, delays, backend, search) -> FitResult:
     x0 = best.x
     if search_prob is not prob:
         x0 = np.concatenate([best.x, [held[k] for k in NOISE]])
-    final = _solve(prob, x0, best.n_ey, best.n_ephi)
+    final = _solve(prob, x0, best.n_ey, best.n_ephi, plain=plain)
     nfev = sum(p.nfev for p in cache.values()) + final.nfev
     evals = prob.n_eval + search_prob.n_eval * (search_prob is not prob) + \
         (pre.n_eval if pre is not None else 0)
@@ -986,9 +987,10 @@ def bench_fit(cfg: PilotConfig, model: str = "RLFF", seed: int = 0,
     scipy ``least_squares`` with its own forward differences over the pure-Python
     simulation of the same model (``fit_kernels.*_py``): the same data, the same start
     (the output-error stage's result at the delays the whole fit chose) and the same
-    criterion, medians of ``repeats``. Also the whole ``fit`` (scan, starts, delay search,
-    standard errors) as ``lrsim fit`` runs it, start-up excluded. Returns the timings and
-    the ratios."""
+    criterion, medians of ``repeats``; and the whole ``fit`` (scan, starts, delay search,
+    standard errors, as ``lrsim fit`` runs it, start-up excluded) both ways, the plain one
+    with every least-squares solve plain (its delay scan stays compiled). Returns the
+    timings and the ratios."""
     import statistics
 
     import scipy.optimize  # noqa: F401 - loads scipy's BLAS before it is limited
@@ -1022,14 +1024,25 @@ def bench_fit(cfg: PilotConfig, model: str = "RLFF", seed: int = 0,
             pt = _solve(prob_py, x0, ny, nphi, plain=True)
             alt_times.append(time.perf_counter() - t0)
     assert pt is not None
+    whole_alt = []
+    res_alt = None
+    for _ in range(alt_repeats or repeats):
+        t0 = time.perf_counter()
+        res_alt = fit(run, backend="python", plain=True)
+        whole_alt.append(time.perf_counter() - t0)
+    assert res_alt is not None
     agree = float(np.max(np.abs(pt.x[: fast_prob.n_free] - pt_fast.x[: fast_prob.n_free])))
+    agree_whole = max(abs(res_alt.params[k] - res.params[k]) for k in NAMES)
     solve = statistics.median(solve_times)
     alt = statistics.median(alt_times)
     whole = statistics.median(times)
     return {
         "model": model, "seed": seed, "samples": run.n, "method": DEFAULT_METHOD,
         "delays_ticks": [ny, nphi], "fit_s": whole, "solve_s": solve,
-        "plain_scipy_python_s": alt, "ratio": alt / solve, "ratio_vs_whole_fit": alt / whole,
+        "plain_scipy_python_s": alt, "ratio": alt / solve,
+        "whole_fit_plain_s": statistics.median(whole_alt),
+        "whole_ratio": statistics.median(whole_alt) / whole,
+        "whole_max_param_difference": float(agree_whole),
         "repeats": repeats, "alt_repeats": alt_repeats or repeats,
         "solve_nfev": pt_fast.nfev, "alt_nfev": pt.nfev,
         "max_param_difference": agree,

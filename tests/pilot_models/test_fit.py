@@ -235,6 +235,7 @@ def test_bench_fit_tiny(cfg):
     assert r["ratio"] == pytest.approx(r["plain_scipy_python_s"] / r["solve_s"])
     assert r["ratio"] > 1.0
     assert r["samples"] == 1600 and r["max_param_difference"] < 0.05
+    assert r["whole_ratio"] > 1.0 and r["whole_max_param_difference"] < 0.05
 
 
 def test_compare_methods_tiny(cfg):
