@@ -97,7 +97,8 @@ DELAY_MAX_S = {"tau_e_y_s": 0.4, "tau_e_phi_s": 0.6}
 #: how far their fits got, not by how well they fit.
 LOOSE_TOL = (1e-9, 1e-6)
 #: The delay search's pattern search stops after this many moves.
-MAX_MOVES = 8
+MAX_MOVES = 12
+_STEPS = ((-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1))
 #: The start's feedforward gains (``FitRun.from_frames``).
 START_FEEDFORWARD = 0.5
 #: A window shorter than this is refused.
@@ -726,21 +727,23 @@ def _fit(runs, method, fixed, start, delays, backend, search, plain) -> FitResul
         if best is None or pt.cost < best.cost:
             best = pt
     assert best is not None
-    if search:  # pattern search over the whole-tick grid, warm starts from the best
+    if search:
+        # pattern search over the whole-tick grid, warm starts from the best: all eight
+        # neighbours of the centre, then on to the best of them; it stops where none is
+        # better (taking the first better neighbour instead is a third faster but ends in
+        # worse local minima along the flat tau_e_y valley: pooled LFF K_e_phi 2.20)
         for _ in range(MAX_MOVES):
-            moved = False
             centre = best
-            for di in (-1, 0, 1):
-                for dj in (-1, 0, 1):
-                    pair = (centre.n_ey + di, centre.n_ephi + dj)
-                    if pair in cache or not (lo_ey <= pair[0] <= hi_ey
-                                             and lo_ep <= pair[1] <= hi_ep):
-                        continue
-                    pt = _solve(search_prob, centre.x, *pair, loose=True, plain=plain)
-                    cache[pair] = pt
-                    if pt.cost < best.cost:
-                        best, moved = pt, True
-            if not moved:
+            for di, dj in _STEPS:
+                pair = (centre.n_ey + di, centre.n_ephi + dj)
+                if pair in cache or not (lo_ey <= pair[0] <= hi_ey
+                                         and lo_ep <= pair[1] <= hi_ep):
+                    continue
+                pt = _solve(search_prob, centre.x, *pair, loose=True, plain=plain)
+                cache[pair] = pt
+                if pt.cost < best.cost:
+                    best = pt
+            if best is centre:
                 break
     # the final fit at the chosen pair, the noise model's parameters free
     x0 = best.x
