@@ -131,3 +131,11 @@ bridge:                   # lrsim bridge: stream -> limited platform commands (d
     roll_rate: 10.0       # rad/s
     lateral_vel: 20.0     # m/s
     lateral_acc: 50.0     # m/s^2
+
+quality:                  # a run's timing verdict: ok | degraded | invalid (sessions/quality.py)
+  degraded_late_ticks: 0  # more ticks than this > 2 ms late: degraded
+  degraded_max_late_ms: 2.0
+  invalid_late_fraction: 0.01  # more than 1 % of the ticks late: invalid
+  invalid_max_late_ms: 50.0    # one tick later than this (a visible freeze): invalid
+  display_fallback: degraded   # the display drew every other tick
+  motion_lost: invalid         # --motion asked for, bridge not connected or messages dropped

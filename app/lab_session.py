@@ -280,6 +280,11 @@ class Session:
             _, entry = res
             ok = entry["complete"]
             outcome = "completed" if ok else f"ABORTED ({entry['reason']})"
+            verdict = entry.get("verdict")
+            if verdict and verdict != "ok":  # the experimenter's console only, never the score
+                outcome += f" [timing {verdict.upper()}"
+                outcome += ": run repeated]" if (verdict == "invalid"
+                                                 and r.protocol.repeat_invalid) else "]"
             print(f"{entry['run']:>4}  {entry['kind']:<11} {_m(entry['rms_ey_m'])} "
                   f"{_m(entry['max_ey_m'])}  {outcome}   {self.progress(entry['kind'])}",
                   flush=True)

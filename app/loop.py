@@ -110,8 +110,11 @@ def run(
     meta: dict | None = None,
     plant: Plant | None = None,
     late_threshold_s: float = 0.002,
+    judge: Any = None,
 ) -> Outcome:
-    """Fly one run to its end (or abort) and return its outcome; sinks are always closed."""
+    """Fly one run to its end (or abort) and return its outcome; sinks are always closed.
+    ``judge(timing, ticks) -> dict`` adds to the timing record (the verdict) before the
+    sinks close, so the recorder's footer holds it."""
     timeline = Timeline.from_config(config, duration_s)
     plant = plant or Plant.from_config(config)
     score = ScoreKeeper()
@@ -203,6 +206,12 @@ def run(
         try:
             timing.update(s.stats())
         except BaseException as exc:  # noqa: BLE001 - the closes below must still happen
+            if pending is None:
+                pending = exc
+    if judge is not None:  # the timing verdict, before the recorder writes its footer
+        try:
+            timing.update(judge(timing, done))
+        except Exception as exc:  # noqa: BLE001 - the closes below must still happen
             if pending is None:
                 pending = exc
     outcome = Outcome(done, complete, reason, score.metrics(), timing, dict(info.source))

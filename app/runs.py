@@ -25,6 +25,7 @@ from typing import Any
 from app.clock import SimClock, WallClock, timing_line
 from app.loop import Outcome, Sink, Source, run
 from sessions.config import Config
+from sessions.quality import judge
 
 #: Endings of a watched replay that are not failures.
 CLEAN_REPLAY_ENDINGS = ("completed", "stopped by operator", "end of recording")
@@ -264,6 +265,8 @@ def fly(spec: RunSpec, rig: Rig | None = None, *, source: Source | None = None,
         outcome = run(
             spec.config, clock or make_clock(spec), source, [*made, *sinks], seed=_seed(spec),
             duration_s=spec.run_duration_s, meta=_meta(spec),
+            judge=lambda timing, ticks: judge(timing, spec.config.quality, ticks=ticks,
+                                              motion=spec.motion is not None),
         )
     finally:
         for w in own:
@@ -394,6 +397,8 @@ def summary(spec: RunSpec, outcome: Outcome) -> dict:
         "measurement_window_s": [cfg.timing.measurement_start_s, spec.run_duration_s],
         "record": spec.record,
     })
+    out["verdict"] = outcome.timing.get("verdict")
+    out["verdict_reasons"] = outcome.timing.get("verdict_reasons", [])
     if spec.realtime:
         out["timing"] = outcome.timing
     if spec.motion is not None:
@@ -430,6 +435,9 @@ def print_summary(spec: RunSpec, outcome: Outcome, result: dict, *, as_json: boo
               f"(intensity {cfg.remnant.intensity:g} rad^2 s)", file=out)
     if spec.realtime:
         print("  " + timing_line(outcome.timing), file=out)
+        v = outcome.timing.get("verdict")
+        print(f"  timing verdict: {v}" + (f" ({'; '.join(outcome.timing['verdict_reasons'])})"
+                                          if v != "ok" else ""), file=out)
     if spec.record:
         print(f"  recorded to {spec.record}", file=out)
     if spec.motion is not None:

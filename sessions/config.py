@@ -33,6 +33,7 @@ from pilot_models.config import DEFAULT_SETS, FeedforwardSet, Pilot, Remnant
 from plant.config import Disturbance, Helicopter, Stick, Target, Timing
 from plant.errors import ConfigError
 from scenes.config import Display
+from sessions.quality import Quality
 
 
 @dataclass(frozen=True)
@@ -50,6 +51,7 @@ class Config:
     display: Display = field(default_factory=Display)
     motion: Motion = field(default_factory=Motion)
     bridge: Bridge = field(default_factory=Bridge)
+    quality: Quality = field(default_factory=Quality)
 
     def replace(self, **changes: Any) -> Config:
         """A copy with dotted keys changed, e.g. ``replace(**{"pilot.model": "FB"})``;
@@ -266,7 +268,8 @@ merge_located = _merge
 __all__ = [
     "AxisLimits", "Bridge", "BridgeMonitor", "Config", "ConfigError", "DEFAULT_SETS",
     "Display", "Disturbance", "Envelope", "FeedforwardSet", "Helicopter", "Input",
-    "Located", "MonitorLimits", "Motion", "Pilot", "Remnant", "Stick", "Target", "Timing",
+    "Located", "MonitorLimits", "Motion", "Pilot", "Quality", "Remnant", "Stick", "Target",
+    "Timing",
     "build_dataclass", "dump_yaml", "from_dict", "locate", "merge_located", "parse_located",
     "read_located", "to_dict", "where",
 ]

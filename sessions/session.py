@@ -92,6 +92,7 @@ class Protocol:
     conditions: tuple[Condition, ...] = (Condition(),)
     training: Training = field(default_factory=Training)
     measurement: Measurement = field(default_factory=Measurement)
+    repeat_invalid: bool = False  # a run whose timing verdict is invalid does not count
 
     def condition(self, name: str) -> Condition:
         for c in self.conditions:
@@ -335,15 +336,20 @@ class SessionRunner:
             "ended": d.footer.get("ended") if d.footer else None,
             "complete": d.complete, "reason": reason, "ticks": d.n_ticks,
             "rms_ey_m": _num(m["rms_ey_m"]), "max_ey_m": _num(m["max_ey_m"]),
+            "verdict": ((d.footer or {}).get("timing") or {}).get("verdict"),
             "recovered": True,
         }
 
     # ------------------------------------------------------------------ decisions
     def counted(self, kind: str) -> list[dict]:
         """The complete, not excluded runs of a kind (training or measurement): the runs
-        that count towards the plateau and the measurement total."""
+        that count towards the plateau and the measurement total (with the protocol's
+        ``repeat_invalid``, a run whose timing verdict is invalid does not count: the same
+        kind of run comes again)."""
+        repeat_invalid = self.protocol.repeat_invalid
         return [r for r in self.state["runs"] if r.get("kind") == kind and r.get("complete")
-                and not r.get("excluded")]
+                and not r.get("excluded")
+                and not (repeat_invalid and r.get("verdict") == "invalid")]
 
     def plateau(self) -> PlateauStatus:
         tr = self.protocol.training
@@ -425,6 +431,7 @@ class SessionRunner:
                 "ticks": int(outcome.ticks),
                 "rms_ey_m": _num(outcome.metrics.get("rms_ey_m")),
                 "max_ey_m": _num(outcome.metrics.get("max_ey_m")),
+                "verdict": outcome.timing.get("verdict"),
             }
             if plan.path.exists():
                 try:

@@ -28,6 +28,7 @@ class Row:
     complete: bool
     excluded: bool
     note: str
+    verdict: str = ""  # the run's timing verdict (ok, degraded, invalid; "" when unknown)
 
 
 def session_rows(folder: str | Path) -> tuple[list[Row], dict]:
@@ -64,18 +65,20 @@ def session_rows(folder: str | Path) -> tuple[list[Row], dict]:
             entry.get("condition") or data.run.get("condition") or "",
             m["rms_ey_m"], m["max_ey_m"], data.n_ticks, data.complete,
             bool(entry.get("excluded")), note,
+            ((data.footer or {}).get("timing") or {}).get("verdict") or entry.get("verdict")
+            or "",
         ))
     return rows, side
 
 
 def format_table(rows: list[Row]) -> str:
     lines = [f"{'run':>4}  {'kind':<12} {'condition':<14} {'RMS(e_y) m':>10} "
-             f"{'max|e_y| m':>10} {'ticks':>6}  complete"]
+             f"{'max|e_y| m':>10} {'ticks':>6}  {'timing':<9} complete"]
     for r in rows:
         flag = "yes" if r.complete else "NO"
         extra = ("  excluded" if r.excluded else "") + (f"  ({r.note})" if r.note else "")
         lines.append(f"{r.run:>4}  {r.kind:<12} {r.condition[:14]:<14} {r.rms_ey_m:>10.4f} "
-                     f"{r.max_ey_m:>10.4f} {r.ticks:>6}  {flag}{extra}")
+                     f"{r.max_ey_m:>10.4f} {r.ticks:>6}  {r.verdict or '-':<9} {flag}{extra}")
     return "\n".join(lines)
 
 
