@@ -8,32 +8,18 @@ shared machines are noisy.
 from __future__ import annotations
 
 import argparse
-import statistics
 import subprocess
 import sys
-import time
 
-HELP = "per-tick cost of the loop and the batch kernel vs python-control"
+from app.commands.bench_harness import Bench, Case, Column, Ratio, Report, Table, measure
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from app.commands.common import add_config_arg
 
-    p.add_argument("--repeats", type=int, default=15, help="timed repeats per item (15)")
     p.add_argument("--pade", type=int, default=5, help="Pade order of each delay (5)")
     p.add_argument("--no-startup", action="store_true", help="skip the lrsim headless timing")
-    p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
     add_config_arg(p)
-
-
-def _median_time(fn, repeats: int) -> tuple[float, object]:
-    out = fn()  # warm-up (compilation, caches)
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
 
 
 def fb_python_control(cfg, pade_order: int):
@@ -61,94 +47,101 @@ def fb_python_control(cfg, pade_order: int):
     return ct.interconnect(blocks, inputs=["f_t", "f_d"], outputs=["e_y"])
 
 
-def main(args: argparse.Namespace) -> int:
+def python_control_cases(cfg, pade_order: int) -> list[Case]:
+    """The named alternative: the same run as a python-control ``forced_response``, and the
+    time to build its system."""
+    import control as ct
+    import numpy as np
+
+    from plant.task import disturbance, target
+
+    t_grid = np.arange(cfg.timing.ticks()) * cfg.timing.dt
+    u = np.vstack([target(t_grid, cfg)[0], disturbance(t_grid, cfg)])
+    sysc = fb_python_control(cfg, pade_order)
+    return [
+        Case("python_control", f"python-control forced_response (Pade {pade_order})",
+             lambda _: ct.forced_response(sysc, T=t_grid, U=u), warmup=True),
+        Case("python_control_build", "python-control, building the system",
+             lambda _: fb_python_control(cfg, pade_order), warmup=True),
+    ]
+
+
+def measure_core(args: argparse.Namespace) -> Report:
     import numpy as np
 
     from app.clock import SimClock
-    from app.commands.common import config_from_args, print_json
+    from app.commands.common import config_from_args
     from app.loop import run
     from pilot_models.batch import disturbance_terms, simulate_kernel
     from pilot_models.model_pilot import ModelPilot, pack_pilot
     from plant.helicopter import pack_plant
-    from plant.task import disturbance, target
 
     cfg = config_from_args(args, **{"timing.duration_s": 60.0})
     n = cfg.timing.ticks()
     run_s = n * cfg.timing.dt
-    r = max(3, args.repeats)
-    res: dict[str, float] = {}
-
+    k0 = cfg.timing.ticks(cfg.timing.measurement_start_s)
     src = ModelPilot(cfg, "FB", remnant=False)
-    t_loop, out = _median_time(lambda: run(cfg, SimClock(), src, [], seed=0), r)
-    res["loop_ms"] = t_loop * 1e3
-    max_loop = out.metrics["max_ey_m"]
-
     p = pack_plant(cfg)
     q = pack_pilot(cfg, "FB", False)
     w = np.zeros(n)
     d = disturbance_terms(p, n)
-    t_warm, frames = _median_time(lambda: simulate_kernel(p, q, w, d, n), r)
-    t_cold, _ = _median_time(
-        lambda: simulate_kernel(p, q, w, disturbance_terms(p, n, cache=False), n), r
-    )
-    res["batch_ms"] = t_warm * 1e3
-    res["batch_cold_ms"] = t_cold * 1e3
-    max_batch = float(np.max(np.abs(frames[cfg.timing.ticks(cfg.timing.measurement_start_s):, 13])))
+    cases = [
+        Case("loop", "loop (SimClock, model pilot, score keeper)",
+             lambda _: run(cfg, SimClock(), src, [], seed=0), warmup=True),
+        Case("batch", "batch kernel, sweep (disturbance cached)",
+             lambda _: simulate_kernel(p, q, w, d, n), warmup=True),
+        Case("batch_cold", "batch kernel, cold (disturbance computed)",
+             lambda _: simulate_kernel(p, q, w, disturbance_terms(p, n, cache=False), n),
+             warmup=True),
+    ]
+    cases += python_control_cases(cfg, args.pade)
+    res = measure(cases, args.repeats)
 
-    import control as ct
-
-    t_grid = np.arange(n) * cfg.timing.dt
-    f_t = target(t_grid, cfg)[0]
-    f_d = disturbance(t_grid, cfg)
-    t_build, sysc = _median_time(lambda: fb_python_control(cfg, args.pade), max(3, r // 3))
-    t_ct, resp = _median_time(
-        lambda: ct.forced_response(sysc, T=t_grid, U=np.vstack([f_t, f_d])), max(3, r // 3)
-    )
-    k0 = cfg.timing.ticks(cfg.timing.measurement_start_s)
-    max_ct = float(np.max(np.abs(np.ravel(resp.outputs)[k0:])))
-    res["python_control_ms"] = t_ct * 1e3
-    res["python_control_build_ms"] = t_build * 1e3
-
+    max_loop = res.last["loop"].metrics["max_ey_m"]
+    max_batch = float(np.max(np.abs(res.last["batch"][k0:, 13])))
+    max_ct = float(np.max(np.abs(np.ravel(res.last["python_control"].outputs)[k0:])))
+    out = {"loop_ms": res.median("loop") * 1e3, "batch_ms": res.median("batch") * 1e3,
+           "batch_cold_ms": res.median("batch_cold") * 1e3,
+           "python_control_ms": res.median("python_control") * 1e3,
+           "python_control_build_ms": res.median("python_control_build") * 1e3,
+           "max_ey_python_control": max_ct}
+    notes = [f"  python-control: + {out['python_control_build_ms']:.1f} ms to build the "
+             f"{res.last['python_control_build'].nstates}-state system",
+             f"  max|e_y| window: loop {max_loop:.4f} m, batch {max_batch:.4f} m, "
+             f"python-control {max_ct:.4f} m (Pade delays, no stick clamp)"]
+    vs = "python_control"
+    ratios = [
+        Ratio(vs, "batch", "batch vs python-control", "ratio_batch_vs_python_control"),
+        Ratio(vs, "batch_cold", "batch cold vs python-control",
+              "ratio_batch_cold_vs_python_control"),
+        Ratio(vs, "loop", "loop vs python-control", fmt=".1f"),
+    ]
+    tables = [Table(
+        f"lrsim bench core: one 60 s FB run ({n} ticks), medians of {args.repeats} repeats",
+        res,
+        [Column("ms", f=lambda s: s * 1e3),
+         Column("us/tick", f=lambda s: s * 1e6 / n),
+         Column("x real time", fmt=".0f", f=lambda s: run_s / s)],
+        rows=[k for k in res.cases if k != "python_control_build"],
+        ratios=ratios,
+        notes=notes,
+    )]
     if not args.no_startup:
         cmd = [sys.executable, "-m", "app", "headless", "--json"]
         if args.config:
             cmd += ["--config", args.config]
-        subprocess.run(cmd, check=True, capture_output=True)  # warm the numba cache
-        walls = []
-        for _ in range(3):
-            t0 = time.perf_counter()
-            subprocess.run(cmd, check=True, capture_output=True)
-            walls.append(time.perf_counter() - t0)
-        res["headless_wall_s"] = statistics.median(walls)
-
-    print(f"lrsim bench core: one 60 s FB run ({n} ticks), medians of {r} repeats")
-    def row(label: str, ms: float) -> None:
-        print(f"  {label:<44} {ms:8.3f} ms {ms * 1e3 / n:7.3f} us/tick "
-              f"{run_s * 1e3 / ms:9.0f}x real time")
-
-    row("loop (SimClock, model pilot, score keeper)", res["loop_ms"])
-    row("batch kernel, sweep (disturbance cached)", res["batch_ms"])
-    row("batch kernel, cold (disturbance computed)", res["batch_cold_ms"])
-    print(f"  python-control forced_response (Pade {args.pade}) {res['python_control_ms']:8.2f} ms"
-          f"  (+ {res['python_control_build_ms']:.1f} ms to build the {sysc.nstates}-state system)")
-    ratio_ct = res["python_control_ms"] / res["batch_ms"]
-    ratio_ct_cold = res["python_control_ms"] / res["batch_cold_ms"]
-    print(f"  ratios: batch vs python-control {ratio_ct:.0f}x (cold {ratio_ct_cold:.0f}x);"
-          f" loop vs python-control "
-          f"{res['python_control_ms'] / res['loop_ms']:.1f}x")
-    print(f"  max|e_y| window: loop {max_loop:.4f} m, batch {max_batch:.4f} m, python-control "
-          f"{max_ct:.4f} m (Pade delays, no stick clamp)")
-    if "headless_wall_s" in res:
-        print(f"  `lrsim headless` 60 s run, start-up included (cache warm): "
-              f"{res['headless_wall_s']:.2f} s wall")
-    res.update(
-        ratio_batch_vs_python_control=ratio_ct,
-        ratio_batch_cold_vs_python_control=ratio_ct_cold,
-        loop_us_per_tick=res["loop_ms"] * 1e3 / n,
-        batch_us_per_tick=res["batch_ms"] * 1e3 / n,
+        wall = measure([Case("headless", "`lrsim headless` 60 s run, start-up included",
+                             lambda _: subprocess.run(cmd, check=True, capture_output=True),
+                             warmup=True)], 3)  # the warm-up warms the numba cache
+        tables.append(Table("start-up (cache warm):", wall, [Column("s wall", fmt=".2f")]))
+        out["headless_wall_s"] = wall.median("headless")
+    out.update(
+        loop_us_per_tick=out["loop_ms"] * 1e3 / n,
+        batch_us_per_tick=out["batch_ms"] * 1e3 / n,
         max_ey_loop=max_loop,
-        max_ey_python_control=max_ct,
     )
-    if args.json:
-        print_json(res)
-    return 0
+    return Report(tables, json=out)
+
+
+BENCH = Bench("per-tick cost of the loop and the batch kernel vs python-control", measure_core,
+              add_arguments, repeats=15, repeats_help="timed repeats of every item, interleaved")

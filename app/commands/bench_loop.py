@@ -7,14 +7,11 @@ from __future__ import annotations
 import argparse
 import time
 
-HELP = "the loop paced by our WallClock vs pygame Clock.tick and tick_busy_loop"
+from app.commands.bench_harness import Bench, Case, Column, Ratio, Report, Table, measure
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seconds", type=float, default=5.0, help="length of each run (default 5)")
-    p.add_argument(
-        "--repeats", type=int, default=3, help="runs per pacing, interleaved (default 3)"
-    )
     p.add_argument(
         "--rt-priority",
         type=int,
@@ -22,7 +19,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         metavar="N",
         help="SCHED_FIFO priority N for every pacing (Linux, needs privilege)",
     )
-    p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
 
 
 class PygameClock:
@@ -65,7 +61,7 @@ class PygameClock:
         return {"clock": "pygame.tick_busy_loop" if self.busy else "pygame.tick", **st}
 
 
-def measure(kind: str, seconds: float, cfg, rt_priority: int = 0) -> dict:
+def measure_pacing(kind: str, seconds: float, cfg, rt_priority: int = 0) -> dict:
     from app.clock import WallClock
     from app.commands.run import warm_up
     from app.loop import run
@@ -108,44 +104,37 @@ LABELS = {
 }
 
 
-def main(args: argparse.Namespace) -> int:
-    import numpy as np
-
-    from app.commands.common import print_json
+def measure_loop(args: argparse.Namespace) -> Report:
     from app.config import load_config
     from app.errors import UsageError
 
     if not (0.2 <= args.seconds <= 600):
         raise UsageError(f"--seconds {args.seconds}: must be within 0.2..600")
-    if not (1 <= args.repeats <= 50):
-        raise UsageError(f"--repeats {args.repeats}: must be within 1..50")
     cfg = load_config(getattr(args, "config", None))
-    runs: dict[str, list[dict]] = {k: [] for k in LABELS}
-    for _ in range(args.repeats):
-        for kind in LABELS:
-            runs[kind].append(measure(kind, args.seconds, cfg, args.rt_priority))
-    med = {
-        kind: {key: float(np.median([r[key] for r in rs])) for key in rs[0]}
-        for kind, rs in runs.items()
-    }
-    if args.json:
-        print_json({"seconds": args.seconds, "repeats": args.repeats, "median": med})
-        return 0
-    print(
-        f"same loop, {args.seconds:g} s runs x {args.repeats}, medians "
-        f"(target {cfg.timing.rate_hz:g} Hz):"
+    res = measure(
+        [Case(kind, label, lambda _, kind=kind: measure_pacing(kind, args.seconds, cfg,
+                                                               args.rt_priority), timed=False)
+         for kind, label in LABELS.items()],
+        args.repeats,
     )
-    print(f"  {'pacing':34s} {'rate Hz':>9s} {'p99 |T-dt| ms':>14s} {'CPU %':>7s} {'late':>6s}")
-    for kind, label in LABELS.items():
-        m = med[kind]
-        print(
-            f"  {label:34s} {m['mean_rate_hz']:9.3f} {m['p99_period_err_ms']:14.3f} "
-            f"{m['cpu_percent']:7.1f} {m['late_ticks']:6.0f}"
-        )
+    med = {kind: res.medians(kind) for kind in LABELS}
+    rate = cfg.timing.rate_hz
+    table = Table(
+        f"same loop, {args.seconds:g} s runs x {args.repeats}, medians (target {rate:g} Hz):",
+        res,
+        [Column("rate Hz", "mean_rate_hz"), Column("p99 |T-dt| ms", "p99_period_err_ms"),
+         Column("CPU %", "cpu_percent", ".1f"), Column("late", "late_ticks", ".0f")],
+        first="pacing",
+        ratios=[Ratio("wallclock", "busy", "CPU WallClock vs busy loop", metric="cpu_percent",
+                      fmt=".2f")],
+        spread="p99_period_err_ms",
+    )
     w, t = med["wallclock"], med["tick"]
-    print(
-        f"  rate error: WallClock {abs(w['mean_rate_hz'] - cfg.timing.rate_hz):.3f} Hz vs "
-        f"tick {abs(t['mean_rate_hz'] - cfg.timing.rate_hz):.3f} Hz; CPU vs busy loop "
-        f"{w['cpu_percent'] / max(med['busy']['cpu_percent'], 1e-9):.2f}x"
-    )
-    return 0
+    note = (f"  rate error: WallClock {abs(w['mean_rate_hz'] - rate):.3f} Hz vs "
+            f"tick {abs(t['mean_rate_hz'] - rate):.3f} Hz")
+    return Report([table], [note], {"seconds": args.seconds, "median": med})
+
+
+BENCH = Bench("the loop paced by our WallClock vs pygame Clock.tick and tick_busy_loop",
+              measure_loop, add_arguments, repeats=3, max_repeats=50,
+              repeats_help="runs per pacing, interleaved")

@@ -18,6 +18,8 @@ import subprocess
 import sys
 import time
 
+from app.commands.bench_harness import Bench, Case, Column, Ratio, Report, Table, measure
+
 RECEIVER = r"""
 import json, sys, time, zmq
 port, n, timeout = int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3])
@@ -42,16 +44,13 @@ ctx.destroy(linger=0)
 """
 
 
-HELP = "motion stream: loopback latency to another process, publish cost vs JSON"
-
-
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from app.commands.common import add_config_arg
 
     p.add_argument("--messages", type=int, default=2000, help="latency messages (default 2000)")
     p.add_argument("--rate", type=float, default=500.0, help="latency send rate, Hz (500)")
-    p.add_argument("--ticks", type=int, default=20000, help="publish-cost ticks (20000)")
-    p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
+    p.add_argument("--ticks", type=int, default=20000,
+                   help="publish-cost ticks, shared by the repeats (20000)")
     add_config_arg(p)
 
 
@@ -79,17 +78,15 @@ def _cost(fn, frame, ticks: int, batch: int = 200) -> float:
     return statistics.median(meds) * 1e-9
 
 
-def main(args: argparse.Namespace) -> int:
+def measure_motion(args: argparse.Namespace) -> Report:
     import numpy as np
 
-    from app.commands.common import config_from_args, print_json
+    from app.commands.common import config_from_args
     from app.errors import UsageError
     from io_devices.motion import MotionPublisher, cue
     from plant.helicopter import Plant
 
-    n = getattr(args, "messages", 2000)
-    rate = getattr(args, "rate", 500.0)
-    ticks = getattr(args, "ticks", 20000)
+    n, rate, ticks = args.messages, args.rate, args.ticks
     if not (10 <= n <= 10**6 and 1.0 <= rate <= 20000.0 and 200 <= ticks <= 10**7):
         raise UsageError("--messages 10..1e6, --rate 1..20000 Hz, --ticks 200..1e7")
     cfg = config_from_args(args, **{"motion.send_hwm": 1000})
@@ -134,17 +131,20 @@ def main(args: argparse.Namespace) -> int:
             except zmq.ZMQError:
                 pass
 
-        costs = {"msgpack": [], "json": []}
-        for _ in range(3):  # interleaved rounds: both see the same machine load
-            costs["msgpack"].append(_cost(pub.on_frame, frame, ticks // 3))
-            costs["json"].append(_cost(json_tick, frame, ticks // 3))
+        each = ticks // args.repeats
+        costs = measure([
+            Case("msgpack", "MotionPublisher.on_frame (cue + msgpack + NOBLOCK send)",
+                 lambda _: _cost(pub.on_frame, frame, each), timed=False),
+            Case("json", "the same cue as JSON over the same socket",
+                 lambda _: _cost(json_tick, frame, each), timed=False),
+        ], args.repeats)
         pub.close()
     finally:
         if rx.poll() is None:
             rx.kill()
             rx.wait(5)
-    c_mp = statistics.median(costs["msgpack"]) * 1e6
-    c_js = statistics.median(costs["json"]) * 1e6
+    c_mp = costs.median("msgpack") * 1e6
+    c_js = costs.median("json") * 1e6
     res = {
         "latency_messages": len(lat_us),
         "latency_median_us": statistics.median(lat_us) if lat_us else float("nan"),
@@ -153,18 +153,23 @@ def main(args: argparse.Namespace) -> int:
         "latency_target_us": 1000.0,
         "publish_us_per_tick": c_mp,
         "publish_json_us_per_tick": c_js,
-        "json_over_msgpack": c_js / c_mp,
         "publish_target_us": 20.0,
     }
-    print(
-        f"loopback latency ({len(lat_us)} messages at {rate:g} Hz, receiver in another "
+    latency = (
+        f"  loopback latency ({len(lat_us)} messages at {rate:g} Hz, receiver in another "
         f"process): median {res['latency_median_us']:.0f} us, p99 {res['latency_p99_us']:.0f} "
         f"us, max {res['latency_max_us']:.0f} us (target p99 <= 1000 us)"
     )
-    print(
-        f"publish cost per tick: msgpack {c_mp:.1f} us (target <= 20 us); same cue as JSON "
-        f"over the same socket {c_js:.1f} us ({c_js / c_mp:.2f}x)"
+    table = Table(
+        f"publish cost per tick (target <= 20 us), medians of batch medians, {each} ticks a "
+        "repeat:",
+        costs,
+        [Column("us/tick", f=lambda s: s * 1e6, fmt=".1f")],
+        ratios=[Ratio("json", "msgpack", "JSON vs msgpack", "json_over_msgpack", fmt=".2f")],
     )
-    if getattr(args, "json", False):
-        print_json(res)
-    return 0
+    return Report([table], [latency], res)
+
+
+BENCH = Bench("motion stream: loopback latency to another process, publish cost vs JSON",
+              measure_motion, add_arguments, repeats=3,
+              repeats_help="interleaved rounds of the publish-cost comparison")

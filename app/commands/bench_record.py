@@ -12,36 +12,32 @@ from __future__ import annotations
 
 import argparse
 
-HELP = "loop speed and tick timing with and without the recorder"
+from app.commands.bench_harness import Bench, Case, Column, Ratio, Report, Table, measure
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--runs", type=int, default=7, help="headless runs of each kind (default 7)")
     p.add_argument("--realtime-s", type=float, default=10.0, metavar="S",
                    help="length of each real-time run (default 10 s; 0 skips them)")
     p.add_argument("--dir", default=None, metavar="DIR",
                    help="where the recordings go (default: a temporary folder; use the lab's "
                    "data disk to measure it)")
-    p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
 
 
-def main(args: argparse.Namespace) -> int:
-    import statistics
+def measure_record(args: argparse.Namespace) -> Report:
     import tempfile
     import time
 
     import numpy as np
 
     from app.clock import SimClock, WallClock
-    from app.commands.common import print_json
     from app.config import load_config
     from app.errors import UsageError
     from app.loop import SinkBase, run
     from pilot_models.model_pilot import ModelPilot
     from sessions.recorder import Recorder
 
-    if args.runs < 1 or args.realtime_s < 0:
-        raise UsageError("--runs must be >= 1 and --realtime-s >= 0")
+    if args.realtime_s < 0:
+        raise UsageError("--realtime-s must be >= 0")
     cfg = load_config()
     n = cfg.timing.ticks()
 
@@ -55,70 +51,85 @@ def main(args: argparse.Namespace) -> int:
         def on_frame(self, k: int, frame) -> None:
             self.wall[k] = frame[1]
 
+    def headless(recorded: bool):
+        def fn(i: int) -> dict:
+            sinks = [Recorder(f"{tmp}/h{i}.lrrun")] if recorded else []
+            c0, t0 = time.process_time(), time.perf_counter()
+            out = run(cfg, SimClock(), ModelPilot(cfg), sinks, seed=i)
+            whole = time.perf_counter() - t0
+            return {"loop_s": out.timing["elapsed_s"], "loop_cpu_s": out.timing["loop_cpu_s"],
+                    "whole_s": whole, "cpu_s": time.process_time() - c0}
+        return fn
+
+    def realtime(recorded: bool):
+        def fn(_: int) -> dict:
+            w = Walls()
+            sinks = [w] + ([Recorder(f"{tmp}/rt.lrrun")] if recorded else [])
+            clock = WallClock(cfg.timing.rate_hz, capacity=cfg.timing.ticks(args.realtime_s))
+            out = run(cfg, clock, ModelPilot(cfg), sinks, seed=0, duration_s=args.realtime_s)
+            period = np.diff(w.wall[np.isfinite(w.wall)]) * 1e3
+            return {
+                "p50_ms": float(np.percentile(period, 50)),
+                "p99_ms": float(np.percentile(period, 99)),
+                "max_ms": float(period.max()),
+                "late_ticks": int(out.timing["late_ticks"]),
+            }
+        return fn
+
+    kinds = ("plain", "recorded")
     with tempfile.TemporaryDirectory(dir=args.dir, prefix="lrsim-bench-") as tmp:
         run(cfg, SimClock(), ModelPilot(cfg), [], seed=0)  # compile / load the kernels
-        loop = {"plain": [], "recorded": []}
-        whole = {"plain": [], "recorded": []}
-        cpu = {"plain": [], "recorded": []}
-        lcpu = {"plain": [], "recorded": []}
-        for i in range(args.runs):
-            for kind in ("plain", "recorded") if i % 2 == 0 else ("recorded", "plain"):
-                sinks = [Recorder(f"{tmp}/h{i}.lrrun")] if kind == "recorded" else []
-                c0, t0 = time.process_time(), time.perf_counter()
-                out = run(cfg, SimClock(), ModelPilot(cfg), sinks, seed=i)
-                whole[kind].append(time.perf_counter() - t0)
-                cpu[kind].append(time.process_time() - c0)
-                loop[kind].append(out.timing["elapsed_s"])
-                lcpu[kind].append(out.timing["loop_cpu_s"])
-        med = {k: statistics.median(v) for k, v in loop.items()}
-        medw = {k: statistics.median(v) for k, v in whole.items()}
-        medc = {k: statistics.median(v) for k, v in cpu.items()}
-        medl = {k: statistics.median(v) for k, v in lcpu.items()}
-        res = {
-            "ticks_per_run": n,
-            "runs": args.runs,
-            "loop_ticks_per_s": {k: n / v for k, v in med.items()},
-            "loop_cost_pct": 100.0 * (med["recorded"] / med["plain"] - 1.0),
-            "loop_cost_pct_paired": 100.0 * (statistics.median(
-                r / p for r, p in zip(loop["recorded"], loop["plain"])) - 1.0),
-            "whole_run_s": medw,
-            "whole_run_cost_pct": 100.0 * (medw["recorded"] / medw["plain"] - 1.0),
-            "loop_thread_cpu_s": medl,
-            "loop_thread_cpu_cost_pct": 100.0 * (medl["recorded"] / medl["plain"] - 1.0),
-            "cpu_s": medc,
-            "cpu_cost_pct": 100.0 * (medc["recorded"] / medc["plain"] - 1.0),
-        }
-        print(f"headless, {args.runs} x 60 s RLFF runs each, medians:")
-        print(f"  loop only : {n / med['plain']:>9.0f} ticks/s plain, "
-              f"{n / med['recorded']:>9.0f} ticks/s recorded -> recording costs "
-              f"{res['loop_cost_pct']:+.1f} % (median of paired runs: "
-              f"{res['loop_cost_pct_paired']:+.1f} %)")
-        print(f"  loop thread CPU: {medl['plain'] * 1e3:7.2f} ms plain, "
-              f"{medl['recorded'] * 1e3:7.2f} ms recorded -> "
-              f"{res['loop_thread_cpu_cost_pct']:+.1f} % (immune to other tenants)")
-        print(f"  whole run : {medw['plain'] * 1e3:7.1f} ms plain, {medw['recorded'] * 1e3:7.1f} ms"
-              f" recorded (file, fsyncs, close) -> {res['whole_run_cost_pct']:+.1f} %")
-        print(f"  CPU (both threads): {medc['plain'] * 1e3:7.1f} ms plain, "
-              f"{medc['recorded'] * 1e3:7.1f} ms recorded -> {res['cpu_cost_pct']:+.1f} %")
+        res = measure([Case(k, k, headless(k == "recorded"), timed=False) for k in kinds],
+                      args.repeats, alternate=True)
+        rt = None
         if args.realtime_s > 0:
-            rt = {}
-            for kind in ("plain", "recorded"):
-                w = Walls()
-                sinks = [w] + ([Recorder(f"{tmp}/rt.lrrun")] if kind == "recorded" else [])
-                clock = WallClock(cfg.timing.rate_hz, capacity=cfg.timing.ticks(args.realtime_s))
-                out = run(cfg, clock, ModelPilot(cfg), sinks, seed=0, duration_s=args.realtime_s)
-                period = np.diff(w.wall[np.isfinite(w.wall)]) * 1e3
-                rt[kind] = {
-                    "p50_ms": float(np.percentile(period, 50)),
-                    "p99_ms": float(np.percentile(period, 99)),
-                    "max_ms": float(period.max()),
-                    "late_ticks": int(out.timing["late_ticks"]),
-                }
-            res["realtime"] = {"duration_s": args.realtime_s, "clock": "WallClock", **rt}
-            print(f"real time ({args.realtime_s:g} s each, WallClock), tick period:")
-            for kind, r in rt.items():
-                print(f"  {kind:<9}: p50 {r['p50_ms']:.3f} ms  p99 {r['p99_ms']:.3f} ms  "
-                      f"max {r['max_ms']:.3f} ms  late ticks {r['late_ticks']}")
-    if args.json:
-        print_json(res)
-    return 0
+            rt = measure([Case(f"realtime_{k}", k, realtime(k == "recorded"), timed=False)
+                          for k in kinds], 1)
+
+    def cost(metric: str, label: str, key: str, paired: bool = False) -> Ratio:
+        return Ratio("recorded", "plain", label, key, metric, paired=paired, change=True)
+
+    tables = [Table(
+        f"headless, {args.repeats} x 60 s RLFF runs each, medians (loop: its own elapsed time; "
+        "whole run: also the file, fsyncs, close; CPU: both threads):",
+        res,
+        [Column("loop ticks/s", "loop_s", ".0f", lambda s: n / s),
+         Column("loop thread CPU ms", "loop_cpu_s", ".2f", lambda s: s * 1e3),
+         Column("whole run ms", "whole_s", ".1f", lambda s: s * 1e3),
+         Column("CPU ms", "cpu_s", ".1f", lambda s: s * 1e3)],
+        first="recorder",
+        ratios=[cost("loop_s", "loop", "loop_cost_pct"),
+                cost("loop_s", "loop (median of paired runs)", "loop_cost_pct_paired",
+                     paired=True),
+                cost("loop_cpu_s", "loop thread CPU (immune to other tenants)",
+                     "loop_thread_cpu_cost_pct"),
+                cost("whole_s", "whole run", "whole_run_cost_pct"),
+                cost("cpu_s", "CPU", "cpu_cost_pct")],
+        ratios_title="recording costs (recorded vs plain, same run)",
+        spread="loop_s",
+    )]
+    med = {k: res.medians(k) for k in kinds}
+    out = {
+        "ticks_per_run": n,
+        "runs": args.repeats,
+        "loop_ticks_per_s": {k: n / m["loop_s"] for k, m in med.items()},
+        "whole_run_s": {k: m["whole_s"] for k, m in med.items()},
+        "loop_thread_cpu_s": {k: m["loop_cpu_s"] for k, m in med.items()},
+        "cpu_s": {k: m["cpu_s"] for k, m in med.items()},
+    }
+    if rt is not None:
+        tables.append(Table(
+            f"real time ({args.realtime_s:g} s each, WallClock), tick period:", rt,
+            [Column("p50 ms", "p50_ms"), Column("p99 ms", "p99_ms"), Column("max ms", "max_ms"),
+             Column("late ticks", "late_ticks", ".0f")],
+            first="recorder", spread=None,
+        ))
+        out["realtime"] = {"duration_s": args.realtime_s, "clock": "WallClock",
+                           **{k: {m: v[0] for m, v in rt.samples[f"realtime_{k}"].items()}
+                              for k in kinds}}  # one run each
+    return Report(tables, [], out)
+
+
+BENCH = Bench("loop speed and tick timing with and without the recorder", measure_record,
+              add_arguments, repeats=7, repeats_help="headless runs of each kind, interleaved",
+              aliases=("--runs",))

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 
-HELP = "frame render time: the lab's canvas vs pygame.draw alone"
+from app.commands.bench_harness import Bench, Case, Column, Ratio, Report, Table, measure
 
 VARIANTS = {"compiled": "lrsim canvas (compiled fills)", "pygame": "pygame.draw only"}
 
@@ -20,9 +20,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--seconds", type=float, default=20.0, help="run whose frames are drawn (default 20)"
     )
-    p.add_argument("--repeats", type=int, default=3, help="passes per canvas (default 3)")
     add_config_arg(p)
-    p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
 
 
 def frame_states(cfg, seconds: float) -> list:
@@ -58,63 +56,56 @@ def draw_times(window, scene, states, compiled: bool):
     return out
 
 
-def main(args: argparse.Namespace) -> int:
+def measure_render(args: argparse.Namespace) -> Report:
     import numpy as np
 
-    from app.commands.common import config_from_args, print_json
+    from app.commands.common import config_from_args
     from app.display import Window
     from app.errors import UsageError
     from scenes import make_scene
 
     if not (0.5 <= args.seconds <= 600):
         raise UsageError(f"--seconds {args.seconds}: must be within 0.5..600")
-    if not (1 <= args.repeats <= 20):
-        raise UsageError(f"--repeats {args.repeats}: must be within 1..20")
     cfg = config_from_args(args)
     states = frame_states(cfg, args.seconds)
     window = Window(cfg, title="lrsim bench render")
+
+    def frame_ms(compiled: bool):
+        def fn(_: int) -> dict:
+            ms = draw_times(window, scene, states, compiled) * 1e3
+            return {"p50_ms": float(np.percentile(ms, 50)),
+                    "p99_ms": float(np.percentile(ms, 99)), "max_ms": float(ms.max())}
+        return fn
+
     try:
         scene = make_scene(args.scene, cfg, window.width, window.height)
-        runs: dict[str, list] = {k: [] for k in VARIANTS}
-        for _ in range(args.repeats):
-            for kind in VARIANTS:
-                runs[kind].append(draw_times(window, scene, states, kind == "compiled") * 1e3)
+        res = measure([Case(kind, label, frame_ms(kind == "compiled"), timed=False)
+                       for kind, label in VARIANTS.items()], args.repeats)
         bits = window.surface.get_bitsize()
     finally:
         window.close()
-    med = {
-        kind: {
-            "p50_ms": float(np.median([np.percentile(r, 50) for r in rs])),
-            "p99_ms": float(np.median([np.percentile(r, 99) for r in rs])),
-            "max_ms": float(np.median([r.max() for r in rs])),
-        }
-        for kind, rs in runs.items()
-    }
-    ratio = {
-        q: med["pygame"][q] / max(med["compiled"][q], 1e-12) for q in ("p50_ms", "p99_ms")
-    }
-    result = {
+    table = Table(
+        f"{args.scene} scene at {window.width}x{window.height} ({bits}-bit), {len(states)} "
+        f"frames of a model run x {args.repeats}, draw + flip, medians:",
+        res,
+        [Column("p50 ms", "p50_ms"), Column("p99 ms", "p99_ms"), Column("max ms", "max_ms")],
+        first="canvas",
+        ratios=[Ratio("pygame", "compiled", q[:3], ("pygame_over_compiled", q), q, fmt=".2f")
+                for q in ("p50_ms", "p99_ms")],
+        ratios_title="pygame.draw alone vs the canvas, same run",
+        spread="p99_ms",
+    )
+    out = {
         "scene": args.scene,
         "window": [window.width, window.height],
         "bits_per_pixel": bits,
         "frames": len(states),
-        "repeats": args.repeats,
-        "median": med,
-        "pygame_over_compiled": ratio,
+        "median": {kind: res.medians(kind) for kind in VARIANTS},
     }
-    if args.json:
-        print_json(result)
-        return 0
-    print(
-        f"{args.scene} scene at {window.width}x{window.height} ({bits}-bit), {len(states)} "
-        f"frames of a model run x {args.repeats}, draw + flip, medians:"
-    )
-    print(f"  {'canvas':32s} {'p50 ms':>8s} {'p99 ms':>8s} {'max ms':>8s}")
-    for kind, label in VARIANTS.items():
-        m = med[kind]
-        print(f"  {label:32s} {m['p50_ms']:8.3f} {m['p99_ms']:8.3f} {m['max_ms']:8.3f}")
-    print(
-        f"  pygame.draw alone is {ratio['p50_ms']:.2f}x slower at p50, "
-        f"{ratio['p99_ms']:.2f}x at p99 (inside the loop: lrsim run --json, timing.render_*)"
-    )
-    return 0
+    note = "  inside the loop: lrsim run --json, timing.render_*"
+    return Report([table], [note], out)
+
+
+BENCH = Bench("frame render time: the lab's canvas vs pygame.draw alone", measure_render,
+              add_arguments, repeats=3, max_repeats=20,
+              repeats_help="passes per canvas, interleaved")

@@ -104,14 +104,11 @@ def test_publishing_without_a_bridge_never_blocks_the_run(cfg) -> None:
 
 
 def test_bench_motion_runs_and_reports_both_alternatives(capsys) -> None:
-    import argparse
     import json
 
-    from app.commands import bench_motion
+    from app.cli import main
 
-    p = argparse.ArgumentParser()
-    bench_motion.add_arguments(p)
-    assert bench_motion.main(p.parse_args(["--messages", "50", "--ticks", "600", "--json"])) == 0
+    assert main(["bench", "motion", "--messages", "50", "--ticks", "600", "--json"]) == 0
     res = json.loads(capsys.readouterr().out.splitlines()[-1])
     assert res["latency_messages"] == 50  # every paced message arrived in the other process
     assert res["latency_median_us"] > 0 and res["publish_us_per_tick"] > 0

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 
 from app.cli import main as cli
@@ -51,11 +50,7 @@ def test_summary_table_and_plot(tmp_path, capsys, check_learning_curve):
 
 
 def test_bench_record_runs(capsys):
-    from app.commands import bench_record
-
-    p = argparse.ArgumentParser()
-    bench_record.add_arguments(p)
-    assert bench_record.main(p.parse_args(["--runs", "1", "--realtime-s", "0.3", "--json"])) == 0
+    assert cli(["bench", "record", "--runs", "1", "--realtime-s", "0.3", "--json"]) == 0
     res = json.loads(capsys.readouterr().out.splitlines()[-1])
     assert set(res["loop_ticks_per_s"]) == {"plain", "recorded"}
     assert res["realtime"]["recorded"]["p99_ms"] > 0

@@ -1,0 +1,74 @@
+"""``lrsim bench``: the registry builds every TARGET, the harness (interleaved repeats,
+medians, same-run ratios, ``--repeats`` checked) and the cheapest bench end to end."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+
+from app.cli import build_parser, main
+from app.commands import bench_harness as h
+
+
+def test_every_registered_bench_has_help_and_parses_help(capsys):
+    benches = h.benches()
+    assert list(benches) == list(h.REGISTRY)  # every module of the registry is in this build
+    for name, spec in benches.items():
+        assert spec.help.strip() and spec.repeats >= 1
+        with pytest.raises(SystemExit) as exc:
+            build_parser().parse_args(["bench", name, "--help"])
+        assert exc.value.code == 0
+        out = capsys.readouterr().out
+        assert spec.help.split()[0] in out and "--repeats" in out and "--json" in out
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["bench", "--help"])
+    listing = capsys.readouterr().out
+    assert all(name in listing for name in benches)
+
+
+@pytest.mark.parametrize("name", list(h.REGISTRY))
+def test_repeats_below_one_is_one_line_and_exit_2(name, capsys):
+    assert main(["bench", name, "--repeats", "0", "--json"]) == 2
+    cap = capsys.readouterr()
+    assert cap.out == "" and len(cap.err.strip().splitlines()) == 1
+    assert "--repeats 0" in cap.err
+
+
+def test_measure_interleaves_cases_within_every_repeat():
+    calls = []
+
+    def case(key, value, **kw):
+        def fn(i):
+            calls.append((key, i))
+            return {"x": value(i)}
+        return h.Case(key, key, fn, timed=False, **kw)
+
+    res = h.measure([case("a", lambda i: 2.0 * (i + 1)), case("b", lambda i: 1.0 * (i + 1)),
+                     case("c", lambda i: 5.0, count=1, warmup=True)], 3, alternate=True)
+    assert calls == [("c", -1), ("a", 0), ("b", 0), ("c", 0), ("b", 1), ("a", 1),
+                     ("a", 2), ("b", 2)]
+    assert res.count("a") == 3 and res.count("c") == 1
+    assert res.median("a", "x") == 4.0 and res.spread()["a"] == {"x": [2.0, 6.0]}
+    assert res.ratio(h.Ratio("a", "b", "a vs b", metric="x")) == 2.0
+    assert res.ratio(h.Ratio("a", "b", "", metric="x", paired=True, change=True)) == 100.0
+    timed = h.measure([h.Case("t", "t", lambda i: i)], 2)
+    assert timed.count("t") == 2 and timed.last["t"] == 1 and timed.median("t") >= 0
+
+
+def test_cheapest_bench_reports_finite_medians_and_same_run_ratios(capsys):
+    assert main(["bench", "core", "--repeats", "1", "--no-startup", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    keys = {"loop_ms", "batch_ms", "batch_cold_ms", "python_control_ms",
+            "python_control_build_ms", "ratio_batch_vs_python_control",
+            "ratio_batch_cold_vs_python_control", "loop_us_per_tick", "batch_us_per_tick",
+            "max_ey_loop", "max_ey_python_control", "repeats", "spread"}
+    assert keys <= set(res) and "headless_wall_s" not in res and res["repeats"] == 1
+    for k in keys - {"repeats", "spread"}:
+        assert math.isfinite(res[k]) and res[k] > 0, k
+    assert res["ratio_batch_vs_python_control"] == pytest.approx(
+        res["python_control_ms"] / res["batch_ms"])
+    assert res["spread"]["loop"]["s"][0] == pytest.approx(res["loop_ms"] / 1e3)
+    assert res["max_ey_python_control"] == pytest.approx(res["max_ey_loop"], rel=0.01)
+
