@@ -2,7 +2,8 @@
 60 s FB run simulated with python-control (delays as Pade approximations).
 
 Everything is measured in this one run on this machine; medians of repeats are quoted, since
-shared machines are noisy.
+shared machines are noisy. python-control is the ``bench`` extra (``pip install
+'lrsim[bench]'``); without it the comparison is skipped, saying so in one line.
 """
 
 from __future__ import annotations
@@ -70,6 +71,7 @@ def measure_core(args: argparse.Namespace) -> Report:
     import numpy as np
 
     from app.clock import SimClock
+    from app.commands.bench_harness import missing
     from app.commands.common import config_from_args
     from app.loop import run
     from pilot_models.batch import disturbance_terms, simulate_kernel
@@ -94,28 +96,32 @@ def measure_core(args: argparse.Namespace) -> Report:
              lambda _: simulate_kernel(p, q, w, disturbance_terms(p, n, cache=False), n),
              warmup=True),
     ]
-    cases += python_control_cases(cfg, args.pade)
+    has_ct = not missing("control", "python-control", "the comparison with it")
+    if has_ct:
+        cases += python_control_cases(cfg, args.pade)
     res = measure(cases, args.repeats)
 
     max_loop = res.last["loop"].metrics["max_ey_m"]
     max_batch = float(np.max(np.abs(res.last["batch"][k0:, 13])))
-    max_ct = float(np.max(np.abs(np.ravel(res.last["python_control"].outputs)[k0:])))
     out = {"loop_ms": res.median("loop") * 1e3, "batch_ms": res.median("batch") * 1e3,
-           "batch_cold_ms": res.median("batch_cold") * 1e3,
-           "python_control_ms": res.median("python_control") * 1e3,
-           "python_control_build_ms": res.median("python_control_build") * 1e3,
-           "max_ey_python_control": max_ct}
-    notes = [f"  python-control: + {out['python_control_build_ms']:.1f} ms to build the "
-             f"{res.last['python_control_build'].nstates}-state system",
-             f"  max|e_y| window: loop {max_loop:.4f} m, batch {max_batch:.4f} m, "
-             f"python-control {max_ct:.4f} m (Pade delays, no stick clamp)"]
-    vs = "python_control"
-    ratios = [
-        Ratio(vs, "batch", "batch vs python-control", "ratio_batch_vs_python_control"),
-        Ratio(vs, "batch_cold", "batch cold vs python-control",
-              "ratio_batch_cold_vs_python_control"),
-        Ratio(vs, "loop", "loop vs python-control", fmt=".1f"),
-    ]
+           "batch_cold_ms": res.median("batch_cold") * 1e3}
+    notes = [f"  max|e_y| window: loop {max_loop:.4f} m, batch {max_batch:.4f} m"]
+    ratios = []
+    if has_ct:
+        max_ct = float(np.max(np.abs(np.ravel(res.last["python_control"].outputs)[k0:])))
+        out.update(python_control_ms=res.median("python_control") * 1e3,
+                   python_control_build_ms=res.median("python_control_build") * 1e3,
+                   max_ey_python_control=max_ct)
+        notes = [f"  python-control: + {out['python_control_build_ms']:.1f} ms to build the "
+                 f"{res.last['python_control_build'].nstates}-state system",
+                 f"{notes[0]}, python-control {max_ct:.4f} m (Pade delays, no stick clamp)"]
+        vs = "python_control"
+        ratios = [
+            Ratio(vs, "batch", "batch vs python-control", "ratio_batch_vs_python_control"),
+            Ratio(vs, "batch_cold", "batch cold vs python-control",
+                  "ratio_batch_cold_vs_python_control"),
+            Ratio(vs, "loop", "loop vs python-control", fmt=".1f"),
+        ]
     tables = [Table(
         f"lrsim bench core: one 60 s FB run ({n} ticks), medians of {args.repeats} repeats",
         res,

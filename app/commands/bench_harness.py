@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
@@ -292,3 +293,18 @@ def _put(d: dict, key: str | tuple[str, ...], value: float) -> None:
         d = d.setdefault(k, {})
     d[last] = value
 
+
+def missing(module: str, package: str, what: str) -> bool:
+    """True, with one line on stderr saying what is skipped and how to install it, when the
+    optional ``package`` (imported as ``module``, from the ``bench`` extra) is missing."""
+    import importlib
+
+    try:
+        importlib.import_module(module)
+    except ModuleNotFoundError as exc:
+        if exc.name != module:
+            raise
+        print(f"{package} is not installed, so {what} is skipped: pip install 'lrsim[bench]'",
+              file=sys.stderr)
+        return True
+    return False

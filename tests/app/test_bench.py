@@ -1,10 +1,13 @@
 """``lrsim bench``: the registry builds every TARGET, the harness (interleaved repeats,
-medians, same-run ratios, ``--repeats`` checked) and the cheapest bench end to end."""
+medians, same-run ratios, ``--repeats`` checked), the cheapest bench end to end, and
+python-control as an optional extra that a headless run never imports."""
 
 from __future__ import annotations
 
 import json
 import math
+import subprocess
+import sys
 
 import pytest
 
@@ -57,9 +60,14 @@ def test_measure_interleaves_cases_within_every_repeat():
     assert timed.count("t") == 2 and timed.last["t"] == 1 and timed.median("t") >= 0
 
 
-def test_cheapest_bench_reports_finite_medians_and_same_run_ratios(capsys):
+def core_json(capsys) -> tuple[dict, str]:
     assert main(["bench", "core", "--repeats", "1", "--no-startup", "--json"]) == 0
-    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    cap = capsys.readouterr()
+    return json.loads(cap.out.strip().splitlines()[-1]), cap.err
+
+
+def test_cheapest_bench_reports_finite_medians_and_same_run_ratios(capsys):
+    res, _ = core_json(capsys)
     keys = {"loop_ms", "batch_ms", "batch_cold_ms", "python_control_ms",
             "python_control_build_ms", "ratio_batch_vs_python_control",
             "ratio_batch_cold_vs_python_control", "loop_us_per_tick", "batch_us_per_tick",
@@ -72,3 +80,27 @@ def test_cheapest_bench_reports_finite_medians_and_same_run_ratios(capsys):
     assert res["spread"]["loop"]["s"][0] == pytest.approx(res["loop_ms"] / 1e3)
     assert res["max_ey_python_control"] == pytest.approx(res["max_ey_loop"], rel=0.01)
 
+
+def test_core_without_python_control_skips_only_that_comparison(capsys, monkeypatch):
+    monkeypatch.setitem(sys.modules, "control", None)  # import control -> ModuleNotFoundError
+    res, err = core_json(capsys)
+    assert err.strip().splitlines() == [
+        "python-control is not installed, so the comparison with it is skipped: "
+        "pip install 'lrsim[bench]'"
+    ]
+    assert not any("python_control" in k for k in res)
+    assert math.isfinite(res["batch_ms"]) and math.isfinite(res["loop_ms"])
+
+
+def test_a_headless_run_never_imports_python_control():
+    code = (
+        "import sys\n"
+        "from app.cli import main\n"
+        "rc = main(['headless', '--duration', '2', '--json'])\n"
+        "print(sorted(m for m in sys.modules if m.split('.')[0] == 'control'))\n"
+        "sys.exit(rc)\n"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.strip().splitlines()
+    assert json.loads(lines[-2])["ticks"] == 200 and lines[-1] == "[]"
