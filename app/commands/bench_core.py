@@ -9,6 +9,7 @@ shared machines are noisy. python-control is the ``bench`` extra (``pip install
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
 
@@ -67,7 +68,18 @@ def python_control_cases(cfg, pade_order: int) -> list[Case]:
     ]
 
 
+def one_blas_thread() -> str:
+    """OPENBLAS_NUM_THREADS for this run: 1 unless the user set it. python-control's
+    forced_response leaves OpenBLAS threads spinning; on a busy 2-core machine that doubled
+    its own time and, interleaved, that of every case after it (on a quiet one it is as fast
+    on one thread). Takes effect only before numpy is loaded (``lrsim bench core`` is)."""
+    if "OPENBLAS_NUM_THREADS" not in os.environ and "numpy" not in sys.modules:
+        os.environ["OPENBLAS_NUM_THREADS"] = "1"
+    return os.environ.get("OPENBLAS_NUM_THREADS", "unset")
+
+
 def measure_core(args: argparse.Namespace) -> Report:
+    blas = one_blas_thread()
     import numpy as np
 
     from app.clock import SimClock
@@ -91,10 +103,10 @@ def measure_core(args: argparse.Namespace) -> Report:
         Case("loop", "loop (SimClock, model pilot, score keeper)",
              lambda _: run(cfg, SimClock(), src, [], seed=0), warmup=True),
         Case("batch", "batch kernel, sweep (disturbance cached)",
-             lambda _: simulate_kernel(p, q, w, d, n), warmup=True),
+             lambda _: simulate_kernel(p, q, w, d, n), warmup=True, inner=10),
         Case("batch_cold", "batch kernel, cold (disturbance computed)",
              lambda _: simulate_kernel(p, q, w, disturbance_terms(p, n, cache=False), n),
-             warmup=True),
+             warmup=True, inner=10),
     ]
     has_ct = not missing("control", "python-control", "the comparison with it")
     if has_ct:
@@ -123,7 +135,8 @@ def measure_core(args: argparse.Namespace) -> Report:
             Ratio(vs, "loop", "loop vs python-control", fmt=".1f"),
         ]
     tables = [Table(
-        f"lrsim bench core: one 60 s FB run ({n} ticks), medians of {args.repeats} repeats",
+        f"lrsim bench core: one 60 s FB run ({n} ticks), medians of {args.repeats} repeats "
+        f"(OPENBLAS_NUM_THREADS={blas})",
         res,
         [Column("ms", f=lambda s: s * 1e3),
          Column("us/tick", f=lambda s: s * 1e6 / n),
@@ -145,6 +158,7 @@ def measure_core(args: argparse.Namespace) -> Report:
         loop_us_per_tick=out["loop_ms"] * 1e3 / n,
         batch_us_per_tick=out["batch_ms"] * 1e3 / n,
         max_ey_loop=max_loop,
+        blas_threads_env=blas,
     )
     return Report(tables, json=out)
 

@@ -38,7 +38,9 @@ class Case:
     warm-up). ``timed``: the harness times the call (metric ``"s"``, seconds) and keeps what it
     returned in :attr:`Result.last`; otherwise ``fn`` returns its own figures, seconds as a
     number or a dict ``{metric: value}``. ``count`` fixes the number of samples whatever
-    ``--repeats`` says (a 0.4 ms fit wants 301, a 2 s alternative one)."""
+    ``--repeats`` says (a 0.4 ms fit wants 301, a 2 s alternative one). ``inner`` (timed
+    cases): back-to-back calls a sample, their mean, for a sub-millisecond kernel whose first
+    call after another case pays for cold caches that a sweep of it does not."""
 
     key: str
     label: str
@@ -46,6 +48,7 @@ class Case:
     timed: bool = True
     warmup: bool = False
     count: int | None = None
+    inner: int = 1
 
 
 @dataclass(frozen=True)
@@ -154,8 +157,9 @@ def measure(cases: Sequence[Case], repeats: int, alternate: bool = False) -> Res
                 continue
             if c.timed:
                 t0 = time.perf_counter()
-                out = c.fn(i)
-                res.add(c.key, {"s": time.perf_counter() - t0})
+                for _ in range(c.inner):
+                    out = c.fn(i)
+                res.add(c.key, {"s": (time.perf_counter() - t0) / c.inner})
                 res.last[c.key] = out
             else:
                 out = c.fn(i)

@@ -56,7 +56,9 @@ def test_measure_interleaves_cases_within_every_repeat():
     assert res.median("a", "x") == 4.0 and res.spread()["a"] == {"x": [2.0, 6.0]}
     assert res.ratio(h.Ratio("a", "b", "a vs b", metric="x")) == 2.0
     assert res.ratio(h.Ratio("a", "b", "", metric="x", paired=True, change=True)) == 100.0
-    timed = h.measure([h.Case("t", "t", lambda i: i)], 2)
+    inner = []
+    timed = h.measure([h.Case("t", "t", lambda i: inner.append(i) or i, inner=3)], 2)
+    assert inner == [0, 0, 0, 1, 1, 1]  # back-to-back calls, one sample (their mean)
     assert timed.count("t") == 2 and timed.last["t"] == 1 and timed.median("t") >= 0
 
 
