@@ -1,4 +1,5 @@
-"""The one harness behind ``lrsim bench TARGET``, and the registry of the benches.
+"""The one harness behind ``lrsim bench TARGET`` (the registry of the benches is
+``app/commands/bench.py``).
 
 A bench module defines ``BENCH = Bench(...)``: its help line, its own options, how many
 repeats it takes by default and a ``measure(args) -> Report`` that says what is measured (its
@@ -20,16 +21,6 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
-
-#: Every bench, once: ``lrsim bench TARGET`` -> the module whose ``BENCH`` it runs.
-REGISTRY: dict[str, str] = {
-    "core": "app.commands.bench_core",
-    "loop": "app.commands.bench_loop",
-    "record": "app.commands.bench_record",
-    "motion": "app.commands.bench_motion",
-    "identify": "app.commands.bench_identify",
-    "render": "app.commands.bench_render",
-}
 
 
 @dataclass(frozen=True)
@@ -233,14 +224,6 @@ class Bench:
     max_repeats: int | None = None
     repeats_help: str = "repeats of every case, interleaved"
     aliases: tuple[str, ...] = ()
-
-
-def benches() -> dict[str, Bench]:
-    """The registered benches this build has (a module left out of it is not listed)."""
-    from app.commands.dispatch import optional_module
-
-    mods = {name: optional_module(mod) for name, mod in REGISTRY.items()}
-    return {name: m.BENCH for name, m in mods.items() if m is not None}
 
 
 def add_arguments(p: argparse.ArgumentParser, spec: Bench) -> None:

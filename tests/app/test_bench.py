@@ -13,12 +13,13 @@ import pytest
 
 from app.cli import build_parser, main
 from app.commands import bench_harness as h
+from app.commands.bench import REGISTRY, benches
 
 
 def test_every_registered_bench_has_help_and_parses_help(capsys):
-    benches = h.benches()
-    assert list(benches) == list(h.REGISTRY)  # every module of the registry is in this build
-    for name, spec in benches.items():
+    specs = benches()
+    assert list(specs) == list(REGISTRY)  # every module of the registry is in this build
+    for name, spec in specs.items():
         assert spec.help.strip() and spec.repeats >= 1
         with pytest.raises(SystemExit) as exc:
             build_parser().parse_args(["bench", name, "--help"])
@@ -28,10 +29,10 @@ def test_every_registered_bench_has_help_and_parses_help(capsys):
     with pytest.raises(SystemExit):
         build_parser().parse_args(["bench", "--help"])
     listing = capsys.readouterr().out
-    assert all(name in listing for name in benches)
+    assert all(name in listing for name in specs)
 
 
-@pytest.mark.parametrize("name", list(h.REGISTRY))
+@pytest.mark.parametrize("name", list(REGISTRY))
 def test_repeats_below_one_is_one_line_and_exit_2(name, capsys):
     assert main(["bench", name, "--repeats", "0", "--json"]) == 2
     cap = capsys.readouterr()
