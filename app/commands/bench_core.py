@@ -68,18 +68,26 @@ def python_control_cases(cfg, pade_order: int) -> list[Case]:
     ]
 
 
-def one_blas_thread() -> str:
-    """OPENBLAS_NUM_THREADS for this run: 1 unless the user set it. python-control's
-    forced_response leaves OpenBLAS threads spinning; on a busy 2-core machine that doubled
-    its own time and, interleaved, that of every case after it (on a quiet one it is as fast
-    on one thread). Takes effect only before numpy is loaded (``lrsim bench core`` is)."""
-    if "OPENBLAS_NUM_THREADS" not in os.environ and "numpy" not in sys.modules:
-        os.environ["OPENBLAS_NUM_THREADS"] = "1"
-    return os.environ.get("OPENBLAS_NUM_THREADS", "unset")
+def one_blas_thread():
+    """``(context, what)``: BLAS held to one thread while the cases are measured, unless the
+    user set OPENBLAS_NUM_THREADS. Only python-control uses BLAS here, and its forced_response
+    leaves OpenBLAS threads spinning: on a busy 2-core machine that doubled its own time and,
+    interleaved, that of every case after it (on a quiet one it is as fast on one thread).
+    Needs threadpoolctl (the ``bench`` extra, with python-control); enter it once
+    python-control, hence scipy, is loaded."""
+    import contextlib
+
+    user = os.environ.get("OPENBLAS_NUM_THREADS")
+    if user is not None:
+        return contextlib.nullcontext(), user
+    try:
+        from threadpoolctl import threadpool_limits
+    except ModuleNotFoundError:
+        return contextlib.nullcontext(), "unset"
+    return threadpool_limits(limits=1, user_api="blas"), "1"
 
 
 def measure_core(args: argparse.Namespace) -> Report:
-    blas = one_blas_thread()
     import numpy as np
 
     from app.clock import SimClock
@@ -111,7 +119,9 @@ def measure_core(args: argparse.Namespace) -> Report:
     has_ct = not missing("control", "python-control", "the comparison with it")
     if has_ct:
         cases += python_control_cases(cfg, args.pade)
-    res = measure(cases, args.repeats)
+    limit, blas = one_blas_thread()
+    with limit:
+        res = measure(cases, args.repeats)
 
     max_loop = res.last["loop"].metrics["max_ey_m"]
     max_batch = float(np.max(np.abs(res.last["batch"][k0:, 13])))
@@ -136,7 +146,7 @@ def measure_core(args: argparse.Namespace) -> Report:
         ]
     tables = [Table(
         f"lrsim bench core: one 60 s FB run ({n} ticks), medians of {args.repeats} repeats "
-        f"(OPENBLAS_NUM_THREADS={blas})",
+        f"(BLAS threads: {blas})",
         res,
         [Column("ms", f=lambda s: s * 1e3),
          Column("us/tick", f=lambda s: s * 1e6 / n),
@@ -158,7 +168,7 @@ def measure_core(args: argparse.Namespace) -> Report:
         loop_us_per_tick=out["loop_ms"] * 1e3 / n,
         batch_us_per_tick=out["batch_ms"] * 1e3 / n,
         max_ey_loop=max_loop,
-        blas_threads_env=blas,
+        blas_threads=blas,
     )
     return Report(tables, json=out)
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import subprocess
 import sys
 
@@ -70,7 +71,16 @@ def core_json(capsys) -> tuple[dict, str]:
 
 
 def test_cheapest_bench_reports_finite_medians_and_same_run_ratios(capsys):
+    from threadpoolctl import threadpool_info
+
+    def threads() -> dict:
+        return {i["filepath"]: i["num_threads"] for i in threadpool_info()}
+
+    before = threads()
     res, _ = core_json(capsys)
+    assert res["blas_threads"] == os.environ.get("OPENBLAS_NUM_THREADS", "1")
+    after = threads()
+    assert {k: after[k] for k in before} == before  # held to one only while measuring
     keys = {"loop_ms", "batch_ms", "batch_cold_ms", "python_control_ms",
             "python_control_build_ms", "ratio_batch_vs_python_control",
             "ratio_batch_cold_vs_python_control", "loop_us_per_tick", "batch_us_per_tick",
