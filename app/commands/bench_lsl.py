@@ -14,16 +14,7 @@ import subprocess
 import sys
 import time
 
-from app.commands.bench_harness import (
-    Bench,
-    Case,
-    Column,
-    Ratio,
-    Report,
-    Table,
-    measure,
-    per_call,
-)
+from app.commands import bench_harness as h
 
 INLET = r"""
 import sys, time, pylsl
@@ -45,7 +36,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="pushed frames, shared by the repeats (20000)")
 
 
-def measure_lsl(args: argparse.Namespace) -> Report:
+def measure_lsl(args: argparse.Namespace) -> h.Report:
     from app.config import load_config
     from app.errors import UsageError
     from io_devices.lsl import LslSink, LslStreams
@@ -78,11 +69,11 @@ def measure_lsl(args: argparse.Namespace) -> Report:
             outlet.push_sample(fr, 0.0)
 
         each = args.ticks // args.repeats
-        costs = measure([
-            Case("sink", "LslSink.on_frame (tick stamp + one C push of the frame)",
-                 lambda _: per_call(sink.on_frame, frame, each), timed=False),
-            Case("push_sample", "pylsl StreamOutlet.push_sample of the same frame",
-                 lambda _: per_call(plain, frame, each), timed=False),
+        costs = h.measure([
+            h.Case("sink", "LslSink.on_frame (tick stamp + one C push of the frame)",
+                 lambda _: h.per_call(sink.on_frame, frame, each), timed=False),
+            h.Case("push_sample", "pylsl StreamOutlet.push_sample of the same frame",
+                 lambda _: h.per_call(plain, frame, each), timed=False),
         ], args.repeats)
     finally:
         rx.kill()
@@ -92,15 +83,15 @@ def measure_lsl(args: argparse.Namespace) -> Report:
     c_plain = costs.median("push_sample") * 1e6
     res = {"sink_us_per_tick": c_sink, "push_sample_us_per_tick": c_plain,
            "target_us": 20.0}
-    table = Table(
+    table = h.Table(
         f"LSL cost per tick (target <= 20 us), medians of batch medians, {each} ticks a repeat:",
-        costs, [Column("us/tick", f=lambda s: s * 1e6, fmt=".1f")],
-        ratios=[Ratio("push_sample", "sink", "pylsl push_sample vs the sink",
+        costs, [h.Column("us/tick", f=lambda s: s * 1e6, fmt=".1f")],
+        ratios=[h.Ratio("push_sample", "sink", "pylsl push_sample vs the sink",
                       "push_sample_over_sink", fmt=".2f")],
     )
-    return Report([table], [], res)
+    return h.Report([table], [], res)
 
 
-BENCH = Bench("Lab Streaming Layer: per-tick cost of the LSL sink vs pylsl's push_sample",
+BENCH = h.Bench("Lab Streaming Layer: per-tick cost of the LSL sink vs pylsl's push_sample",
               measure_lsl, add_arguments, repeats=5,
               repeats_help="interleaved rounds of the cost comparison")

@@ -18,16 +18,7 @@ import subprocess
 import sys
 import time
 
-from app.commands.bench_harness import (
-    Bench,
-    Case,
-    Column,
-    Ratio,
-    Report,
-    Table,
-    measure,
-    per_call,
-)
+from app.commands import bench_harness as h
 
 RECEIVER = r"""
 import json, sys, time, zmq
@@ -74,7 +65,7 @@ def _pct(xs: list[float], q: float) -> float:
     return s[min(len(s) - 1, int(round(q * (len(s) - 1))))]
 
 
-def measure_motion(args: argparse.Namespace) -> Report:
+def measure_motion(args: argparse.Namespace) -> h.Report:
     import numpy as np
 
     from app.commands.common import config_from_args
@@ -128,11 +119,11 @@ def measure_motion(args: argparse.Namespace) -> Report:
                 pass
 
         each = ticks // args.repeats
-        costs = measure([
-            Case("msgpack", "MotionPublisher.on_frame (cue + msgpack + NOBLOCK send)",
-                 lambda _: per_call(pub.on_frame, frame, each), timed=False),
-            Case("json", "the same cue as JSON over the same socket",
-                 lambda _: per_call(json_tick, frame, each), timed=False),
+        costs = h.measure([
+            h.Case("msgpack", "MotionPublisher.on_frame (cue + msgpack + NOBLOCK send)",
+                 lambda _: h.per_call(pub.on_frame, frame, each), timed=False),
+            h.Case("json", "the same cue as JSON over the same socket",
+                 lambda _: h.per_call(json_tick, frame, each), timed=False),
         ], args.repeats)
         pub.close()
     finally:
@@ -156,16 +147,16 @@ def measure_motion(args: argparse.Namespace) -> Report:
         f"process): median {res['latency_median_us']:.0f} us, p99 {res['latency_p99_us']:.0f} "
         f"us, max {res['latency_max_us']:.0f} us (target p99 <= 1000 us)"
     )
-    table = Table(
+    table = h.Table(
         f"publish cost per tick (target <= 20 us), medians of batch medians, {each} ticks a "
         "repeat:",
         costs,
-        [Column("us/tick", f=lambda s: s * 1e6, fmt=".1f")],
-        ratios=[Ratio("json", "msgpack", "JSON vs msgpack", "json_over_msgpack", fmt=".2f")],
+        [h.Column("us/tick", f=lambda s: s * 1e6, fmt=".1f")],
+        ratios=[h.Ratio("json", "msgpack", "JSON vs msgpack", "json_over_msgpack", fmt=".2f")],
     )
-    return Report([table], [latency], res)
+    return h.Report([table], [latency], res)
 
 
-BENCH = Bench("motion stream: loopback latency to another process, publish cost vs JSON",
+BENCH = h.Bench("motion stream: loopback latency to another process, publish cost vs JSON",
               measure_motion, add_arguments, repeats=3,
               repeats_help="interleaved rounds of the publish-cost comparison")

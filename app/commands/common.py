@@ -132,3 +132,13 @@ def check_lsl_args(args: argparse.Namespace) -> float | None:
     if not (0.0 <= wait <= 3600.0):
         raise UsageError(f"--lsl-wait {wait}: must be within 0..3600 s")
     return wait
+
+
+def figure_command(args: argparse.Namespace, produce, report) -> int:
+    """The body of a ``lrsim reproduce figN`` command: the output folder, the config, the
+    figure's ``produce(cfg, out, with_plot) -> (result, files)`` and ``report``."""
+    out = output_dir(args.out)
+    cfg = config_from_args(args)
+    res, files = produce(cfg, out, not args.no_plot)
+    report(res, files, cfg)
+    return 0

@@ -15,14 +15,7 @@ from __future__ import annotations
 
 import argparse
 
-from app.commands.common import (
-    add_config_arg,
-    add_lsl_args,
-    add_motion_arg,
-    add_scene_arg,
-    check_lsl_args,
-    print_json,
-)
+from app.commands import common
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -35,7 +28,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--speed", type=float, default=1.0, metavar="X",
                    help="playback speed, times real time (0.01..100, default 1)")
-    add_scene_arg(p)
+    common.add_scene_arg(p)
     p.add_argument(
         "--screenshots", metavar="DIR", default=None, help="save PNG frames of the scene into DIR"
     )
@@ -43,9 +36,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         "--screenshot-at", metavar="S[,S...]", default="17",
         help="run times of the screenshots (default 17)",
     )
-    add_motion_arg(p, "re-stream the motion cues")
-    add_lsl_args(p, "re-stream")
-    add_config_arg(p)
+    common.add_motion_arg(p, "re-stream the motion cues")
+    common.add_lsl_args(p, "re-stream")
+    common.add_config_arg(p)
     p.add_argument("--json", action="store_true", help="print one JSON object as the last line")
     p.set_defaults(func=main)
 
@@ -59,7 +52,7 @@ def _verify(args: argparse.Namespace) -> int:
     for note in res.notes:
         print(f"lrsim replay: warning: {args.file}: {note}", file=sys.stderr)
     if args.json:
-        print_json(res.as_dict())
+        common.print_json(res.as_dict())
     elif res.ok:
         print(f"{args.file}: verified, {res.ticks} ticks bit-identical "
               f"({' and '.join(res.modes)} re-simulation)")
@@ -76,7 +69,6 @@ def _verify(args: argparse.Namespace) -> int:
 def main(args: argparse.Namespace) -> int:
     import sys
 
-    from app.commands.common import config_from_args, screenshot_times
     from app.errors import UsageError
     from app.runs import (
         CLEAN_REPLAY_ENDINGS,
@@ -90,15 +82,15 @@ def main(args: argparse.Namespace) -> int:
 
     if not (0.01 <= args.speed <= 100.0):
         raise UsageError(f"--speed {args.speed}: must be within 0.01..100")
-    lsl_wait = check_lsl_args(args)
+    lsl_wait = common.check_lsl_args(args)
     if args.verify:
         if args.lsl:
             raise UsageError("--lsl: not with --verify (verifying re-simulates headless)")
         if args.motion is not None:
             raise UsageError("--motion: not with --verify (verifying re-simulates headless)")
         return _verify(args)
-    local = config_from_args(args, **{"display.scene": args.scene})
-    shots = screenshot_times(args.screenshot_at) if args.screenshots else ()
+    local = common.config_from_args(args, **{"display.scene": args.scene})
+    shots = common.screenshot_times(args.screenshot_at) if args.screenshots else ()
     data = read_run(args.file)
     for note in data.notes:
         print(f"lrsim replay: warning: {args.file}: {note}", file=sys.stderr)

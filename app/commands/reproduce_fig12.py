@@ -139,13 +139,9 @@ def produce(cfg, out: Path, with_plot: bool = True) -> tuple[dict, list[Path]]:
 
 
 def main(args: argparse.Namespace) -> int:
-    from app.commands.common import config_from_args, output_dir
+    from app.commands.common import figure_command
 
-    out = output_dir(args.out)
-    cfg = config_from_args(args)
-    res, files = produce(cfg, out, not args.no_plot)
-    report(res, files, cfg)
-    return 0
+    return figure_command(args, produce, report)
 
 
 def report(res: dict, files: list[Path], cfg) -> None:
