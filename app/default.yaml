@@ -74,6 +74,8 @@ display:                  # SPEC §11
   score_seconds: 3.0      # how long the score screen stays after a run
   draw_every: 0           # draw every tick (1), every other tick (2), or 0: decide from the
                           # measured render time (every other tick if 100 Hz does not fit)
+  vsync: false            # present on the vertical sync (monitors that tear; the flip waits)
+  visual_delay_ms: 0.0    # show each frame this much later (whole ticks; the paper's ~40 ms)
 
 motion:                   # SPEC §10
   roll_gain: 0.5

@@ -54,7 +54,13 @@ class Window:
             )
         flags = pygame.FULLSCREEN if d.fullscreen else 0
         size = (0, 0) if d.fullscreen else (d.width, d.height)
-        self.surface = pygame.display.set_mode(size, flags, display=d.display_index, vsync=0)
+        self.vsync = bool(d.vsync)
+        try:
+            self.surface = pygame.display.set_mode(size, flags, display=d.display_index,
+                                                   vsync=int(self.vsync))
+        except pygame.error:  # no vsync here (a driver without it): say so in the record
+            self.vsync = False
+            self.surface = pygame.display.set_mode(size, flags, display=d.display_index, vsync=0)
         pygame.display.set_caption(title)
         self.width, self.height = self.surface.get_size()
         from scenes.canvas import SurfaceCanvas
@@ -171,10 +177,20 @@ class DisplaySink(SinkBase):
         self.draw_every_cfg = cfg.display.draw_every
         self.saved: list[str] = []
         self._render = np.zeros(0)
+        self._latency = np.zeros(0)
+        self.clock = None
+        self.delay = 0
+        self._delayed: list = []
         self._n_render = 0
 
     def start(self, run: RunInfo) -> None:
         self.timeline = run.timeline
+        self.clock = run.clock
+        # a fixed visual delay: frame k shows the state of tick k - delay (the first ticks
+        # show the initial state)
+        self.delay = int(round(self.cfg.display.visual_delay_ms * 1e-3 * run.timeline.rate_hz))
+        self._delayed: list = []
+        self._latency = np.zeros(run.timeline.n_ticks + 1)
         self.draw_every = self.draw_every_cfg or 1
         self.switched_at: int | None = None
         self._render = np.zeros(run.timeline.n_ticks + 1)
@@ -212,12 +228,26 @@ class DisplaySink(SinkBase):
         from scenes.state import SceneState
 
         shot = k in self._shots
+        if self.delay:  # every tick's state is kept, drawn or not: the delay is in ticks
+            self._delayed.append(SceneState.from_frame(frame,
+                                                       self.timeline.countdown(frame[ch.T])))
+            if len(self._delayed) > self.delay + 1:
+                self._delayed.pop(0)
         if k % self.draw_every == 0 or shot:
             t0 = time.perf_counter()
-            state = SceneState.from_frame(frame, self.timeline.countdown(frame[ch.T]))
+            if self.delay:  # the state of tick k - delay (the first state until then)
+                state = self._delayed[0]
+            else:
+                state = SceneState.from_frame(frame, self.timeline.countdown(frame[ch.T]))
             self.scene.draw(self.window.canvas, state)
             self.window.flip()
-            self._render[self._n_render] = time.perf_counter() - t0
+            t1 = time.perf_counter()
+            self._render[self._n_render] = t1 - t0
+            # from the start of this tick (the stick is read right after it) to the flip's
+            # return: what the display adds to the loop's own delay
+            c = self.clock
+            if c is not None:
+                self._latency[self._n_render] = t1 - (c.origin + frame[ch.WALL] / c.speed)
             self._n_render += 1
             if shot:
                 self._pending_shots.append((self._shots[k], self.window.surface.copy()))
@@ -239,7 +269,13 @@ class DisplaySink(SinkBase):
 
     def stats(self) -> dict:
         r = self._render[: self._n_render] * 1e3
+        lat = self._latency[: self._n_render] * 1e3 if self.clock is not None else np.zeros(0)
         return {
+            "input_to_flip_p50_ms": _pct(lat, 50),
+            "input_to_flip_p99_ms": _pct(lat, 99),
+            "input_to_flip_max_ms": float(lat.max()) if lat.size else float("nan"),
+            "vsync": self.window.vsync,
+            "visual_delay_ticks": self.delay,
             "render_frames": int(r.size),
             "render_p50_ms": _pct(r, 50),
             "render_p99_ms": _pct(r, 99),

@@ -26,6 +26,11 @@ class Display:
     camera_pitch_deg: float = field(default=8.0, metadata=rng(-45.0, 45.0))
     score_seconds: float = field(default=3.0, metadata=rng(0.0))
     draw_every: int = field(default=0, metadata=rng(0, 2))
+    # present on the monitor's vertical sync (for monitors that tear; the flip then waits)
+    vsync: bool = False
+    # show every frame this much later (whole ticks): replicates the paper's ~40 ms visual
+    # delay on a faster display; the motion cue is not delayed
+    visual_delay_ms: float = field(default=0.0, metadata=rng(0.0, 1000.0))
 
 
 class SceneConfig(Protocol):
