@@ -15,6 +15,7 @@ COMMANDS = (
     "headless",
     "run",
     "devices",
+    "latency-test",
     "replay",
     "export",
     "summary",
@@ -38,7 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"lrsim {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
-        mod = optional_module(f"app.commands.{name}")
+        mod = optional_module(f"app.commands.{name.replace('-', '_')}")
         if mod is not None:
             mod.register(sub)
     return parser

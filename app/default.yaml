@@ -76,6 +76,8 @@ display:                  # SPEC §11
                           # measured render time (every other tick if 100 Hz does not fit)
   vsync: false            # present on the vertical sync (monitors that tear; the flip waits)
   visual_delay_ms: 0.0    # show each frame this much later (whole ticks; the paper's ~40 ms)
+  measured_latency_ms: -1.0  # stick -> light, from a photodiode (lrsim latency-test); -1: not
+  measured_latency_note: ""  # measured. How and when it was (goes into every run's header)
 
 motion:                   # SPEC §10
   roll_gain: 0.5

@@ -31,6 +31,10 @@ class Display:
     # show every frame this much later (whole ticks): replicates the paper's ~40 ms visual
     # delay on a faster display; the motion cue is not delayed
     visual_delay_ms: float = field(default=0.0, metadata=rng(0.0, 1000.0))
+    # the whole chain stick -> light as a photodiode measured it (lrsim latency-test), kept
+    # in every run's header; negative: not measured
+    measured_latency_ms: float = field(default=-1.0, metadata=rng(-1.0, 10000.0))
+    measured_latency_note: str = ""  # how and when it was measured
 
 
 class SceneConfig(Protocol):
