@@ -15,6 +15,7 @@ COMMANDS = (
     "headless",
     "run",
     "devices",
+    "preflight",
     "latency-test",
     "replay",
     "export",
