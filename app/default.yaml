@@ -86,6 +86,7 @@ motion:                   # SPEC §10
   endpoint: tcp://127.0.0.1:5556  # the bridge's SUB socket; the simulator's PUB connects to it
   send_hwm: 4             # messages queued at most; more are dropped (never blocks the tick)
   connect_wait_s: 1.0     # before the first tick, wait at most this long for the bridge
+  ready_timeout_s: 30.0   # before tick 0 the platform must track the run's start pose within this
   curve_secret_key: ""    # CURVE: this simulator's key pair (DIR/simulator.key_secret), "" = off
   curve_server_key: ""    # CURVE: the bridge's public key (DIR/server.key)
 

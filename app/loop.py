@@ -125,6 +125,8 @@ def run(
     source.reset(seed)
     chans = ch.BASE_CHANNELS + tuple(c for c in source.channels if c not in ch.BASE_CHANNELS)
     info = RunInfo(config, timeline, seed, source.describe(), chans, dict(meta or {}), clock)
+    posted: list[tuple[str, dict]] = []
+    info.post = lambda name, data=None: posted.append((name, dict(data or {})))
     started: list[Sink] = []
     try:
         for s in all_sinks:
@@ -174,6 +176,11 @@ def run(
                 for name, data in ev:
                     for s in all_sinks:
                         s.on_event(k, name, data)
+            if posted:  # events the sinks reported since the last tick
+                for name, data in posted:
+                    for s in all_sinks:
+                        s.on_event(k, name, data)
+                posted.clear()
             kernel(k, cur, nxt, read(cur), params, rows)
             for f in on_frame:
                 f(k, cur)

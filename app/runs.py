@@ -214,13 +214,15 @@ def fly(spec: RunSpec, rig: Rig | None = None, *, source: Source | None = None,
         if source is None:
             source = make_source(spec)
         rig = rig or Rig()
+        publisher = None
         if spec.motion is not None:  # the rig's persistent stream, else one for this run
             if rig.motion is not None:
-                made.append(rig.motion)
+                publisher = rig.motion
             else:
                 from io_devices.motion import MotionPublisher
 
-                made.append(MotionPublisher(spec.motion or None, spec.config))
+                publisher = MotionPublisher(spec.motion or None, spec.config)
+            made.append(publisher)
         if spec.lsl:  # the rig's outlets (a session's), else this run's own
             from io_devices.lsl import LslSink, LslStreams
 
@@ -262,6 +264,14 @@ def fly(spec: RunSpec, rig: Rig | None = None, *, source: Source | None = None,
             w.close()
         raise
     try:
+        if publisher is not None:  # the platform at the run's start pose before tick 0
+            try:
+                publisher.prepare(spec.config, spec.config.motion.ready_timeout_s)
+            except BaseException:
+                if publisher is not rig.motion:
+                    publisher.shutdown()
+                source.close()
+                raise
         outcome = run(
             spec.config, clock or make_clock(spec), source, [*made, *sinks], seed=_seed(spec),
             duration_s=spec.run_duration_s, meta=_meta(spec),
@@ -305,9 +315,11 @@ def _display_sink(spec: RunSpec, window, scene):
 
 
 def watch_config(data, local: Config) -> Config:
-    """A recording's configuration with this lab's ``display`` and ``motion`` sections: the
-    physics are the recorded ones, the window and the bridge belong to where it is watched."""
-    return dataclasses.replace(data.config, display=local.display, motion=local.motion)
+    """A recording's configuration with this lab's ``display``, ``motion`` and ``bridge``
+    sections: the physics are the recorded ones, the window and the bridge belong to where it
+    is watched."""
+    return dataclasses.replace(data.config, display=local.display, motion=local.motion,
+                               bridge=local.bridge)
 
 
 # ----------------------------------------------------------------------------- verify

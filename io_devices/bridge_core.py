@@ -4,7 +4,7 @@ and what arrived, so tests drive it with a simulated clock.
 
 States (docs/MOTION.md)::
 
-    PARKED --N valid "run"--> ENGAGING --converged--> TRACKING
+    PARKED --N valid "run" or "ready"--> ENGAGING --converged--> TRACKING
     ENGAGING/TRACKING --stale | end | hold | invalid burst | stop--> FADING --neutral--> PARKED
     any --outer monitor trips--> FAULT (latched; driven to neutral; reset at neutral -> PARKED)
 
@@ -20,7 +20,7 @@ import math
 from collections import deque
 from dataclasses import dataclass, field
 
-from io_devices.motion_protocol import Message, Rejected
+from io_devices.motion_protocol import TRACKED, Message, Rejected
 
 PARKED, ENGAGING, TRACKING, FADING, FAULT = "PARKED", "ENGAGING", "TRACKING", "FADING", "FAULT"
 STATES = (PARKED, ENGAGING, TRACKING, FADING, FAULT)
@@ -407,7 +407,7 @@ class BridgeCore:
                 # stream, not 9 from a simulator that died and 1 from its successor
                 self.consecutive_run = 0
             self.last_valid_t = t
-            if r.mode == "run":
+            if r.mode in TRACKED:  # a run's cue, or the next run's start pose at rest
                 self.consecutive_run += 1
                 prev = self.last_run
                 gap = r.t - prev.t if prev is not None else 0.0

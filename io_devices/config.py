@@ -35,6 +35,8 @@ class Motion:
     endpoint: str = "tcp://127.0.0.1:5556"  # the bridge's SUB socket (the publisher connects)
     send_hwm: int = field(default=4, metadata=rng(1, 1000))
     connect_wait_s: float = field(default=1.0, metadata=rng(0.0, 60.0))
+    # --motion: before tick 0 the platform must be TRACKING the run's start pose within this
+    ready_timeout_s: float = field(default=30.0, metadata=rng(0.1, 600.0))
     curve_secret_key: str = ""  # this simulator's key pair file (*.key_secret); "" = no CURVE
     curve_server_key: str = ""  # the bridge's public key file (server.key)
 

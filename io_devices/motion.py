@@ -9,6 +9,8 @@ messages from seq gaps) and LINGER 0 for the tick messages.
 
 from __future__ import annotations
 
+import math
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -37,6 +39,93 @@ def cue(frame: np.ndarray, cfg: DeviceConfig, rates: Rates) -> dict[str, float]:
         "lateral_vel": m.lateral_gain * float(frame[ch.Y_DOT]),
         "lateral_acc": m.lateral_gain * float(frame[ch.Y_DDOT]),
     }
+
+
+def start_pose(cfg: DeviceConfig) -> dict[str, float]:
+    """The cue of a run's tick 0 at rest: where the platform must be when the run starts
+    (roll = gain * f_dphi(0), lateral = gain * (0 - centre); rates zero)."""
+    from plant.helicopter import Plant
+
+    frame = Plant.from_config(cfg).initial_frame()
+    m = cfg.motion
+    return {"roll": m.roll_gain * float(frame[ch.PHI]),
+            "lateral": m.lateral_gain * (float(frame[ch.Y]) - m.lateral_center_m),
+            "roll_rate": 0.0, "lateral_vel": 0.0, "lateral_acc": 0.0}
+
+
+class PlatformLink:
+    """The bridge's control socket (REQ ``status``), asked from the simulator's side: blocking
+    with a timeout while a run is being prepared, and one request in flight at a time during a
+    run (``poll``: never waits), so the platform's state follows the run without costing a
+    tick anything."""
+
+    def __init__(self, ctx, endpoint: str) -> None:
+        import zmq
+
+        self._zmq = zmq
+        self.ctx, self.endpoint = ctx, endpoint
+        self.sock = None
+        self.state: str | None = None
+        self.reason = ""
+        self.last_answer = -math.inf
+        self._sent_at: float | None = None
+        self._open()
+
+    def _open(self) -> None:
+        if self.sock is not None:
+            self.sock.close(linger=0)
+        self.sock = self.ctx.socket(self._zmq.REQ)
+        self.sock.setsockopt(self._zmq.LINGER, 0)
+        self.sock.connect(self.endpoint)
+        self._sent_at = None
+
+    def _take(self, reply: bytes) -> None:
+        import json
+
+        try:
+            st = json.loads(reply)
+        except ValueError:
+            return
+        self.state = st.get("state")
+        self.reason = st.get("reason") or ""
+        self.last_answer = time.monotonic()
+
+    def ask(self, timeout_s: float) -> str | None:
+        """The bridge's state now, or None when it does not answer within ``timeout_s``."""
+        if self._sent_at is None:
+            self.sock.send(b"status")
+            self._sent_at = time.monotonic()
+        if self.sock.poll(int(timeout_s * 1000)):
+            self._take(self.sock.recv())
+            self._sent_at = None
+            return self.state
+        self._open()  # a REQ socket without its reply cannot send again
+        return None
+
+    def poll(self, every_s: float = 0.05) -> bool:
+        """Never blocks: takes a reply if one came, sends the next request when due; True
+        when the state changed."""
+        zmq = self._zmq
+        before = self.state
+        now = time.monotonic()
+        if self._sent_at is not None:
+            if self.sock.poll(0):
+                self._take(self.sock.recv(zmq.NOBLOCK))
+                self._sent_at = None
+            elif now - self._sent_at > 1.0:
+                self._open()  # lost: ask again
+        if self._sent_at is None and now - self.last_answer >= every_s:
+            try:
+                self.sock.send(b"status", zmq.NOBLOCK)
+                self._sent_at = now
+            except zmq.ZMQError:
+                self._open()
+        return self.state != before
+
+    def close(self) -> None:
+        if self.sock is not None:
+            self.sock.close(linger=0)
+            self.sock = None
 
 
 def _load_key(path: str, what: str, secret: bool) -> tuple[bytes, bytes | None]:
@@ -113,9 +202,81 @@ class MotionPublisher(SinkBase):
             raise UsageError(f"--motion {self.endpoint}: {exc}") from None
         self._sock = sock
         self._pack = msgpack.Packer(use_bin_type=True).pack
+        # pre-positioning (``prepare``): the start pose streamed as "ready" between runs
+        self.link: PlatformLink | None = None
+        self.ready_pose: dict[str, float] | None = None
+        self.ready_s: float | None = None
+        self._ready_stop = threading.Event()
+        self._ready_thread: threading.Thread | None = None
+        self._info: RunInfo | None = None
+        self.platform_changes: list[list] = []
+        self.left_tracking = False
+
+    # --- pre-positioning and readiness (docs/MOTION.md, "Before a run")
+    def prepare(self, cfg: DeviceConfig, timeout_s: float) -> float:
+        """Before tick 0: stream the run's start pose ("ready") until the bridge reports that
+        it is TRACKING it; the seconds it took. No bridge answering, a FAULT, or no TRACKING
+        within ``timeout_s``: a ``UsageError`` (the run does not start)."""
+        control = cfg.bridge.control
+        if self.link is None:
+            self.link = PlatformLink(self._ctx, control)
+        self.ready_pose = start_pose(cfg)
+        self.wait_connected(cfg.motion.connect_wait_s)
+        self._start_ready()
+        t0 = time.monotonic()
+        answered = False
+        state = None
+        while True:
+            state = self.link.ask(0.25)
+            answered = answered or state is not None
+            if state == "TRACKING":
+                self.ready_s = time.monotonic() - t0
+                return self.ready_s
+            if state == "FAULT":
+                raise UsageError(f"--motion: the platform is in FAULT ({self.link.reason}); "
+                                 f"reset it at the bridge ('reset' on {control})")
+            waited = time.monotonic() - t0
+            if not answered and waited > min(3.0, timeout_s):
+                raise UsageError(f"--motion: no bridge answers on {control} (bridge.control);"
+                                 " start lrsim bridge first")
+            if waited > timeout_s:
+                raise UsageError(f"--motion: the platform did not reach the run's start pose "
+                                 f"within {timeout_s:g} s (bridge {state}: {self.link.reason})")
+
+    def _start_ready(self) -> None:
+        """Stream the start pose at 100 Hz from a thread (only between runs: the loop's own
+        messages never overlap it, ``start`` stops it before tick 0)."""
+        if self._ready_thread is not None and self._ready_thread.is_alive():
+            return
+        self._ready_stop.clear()
+
+        def stream() -> None:
+            while not self._ready_stop.wait(0.01):
+                self._last = dict(self.ready_pose)
+                self._t = 0.0
+                self._send("ready")
+
+        self._ready_thread = threading.Thread(target=stream, name="lrsim-motion-ready",
+                                              daemon=True)
+        self._ready_thread.start()
+
+    def _stop_ready(self) -> None:
+        if self._ready_thread is not None:
+            self._ready_stop.set()
+            self._ready_thread.join(2.0)
+            self._ready_thread = None
 
     # --- the sink protocol
     def start(self, run: RunInfo) -> None:
+        self._info = run
+        self.platform_changes = []
+        self.left_tracking = False
+        if self.ready_pose is not None:  # prepared: the platform tracks the start pose now
+            self._stop_ready()
+            self.connected = self._subscribed
+            if self.link is not None:
+                self.platform_changes.append([0, self.link.state, self.link.reason])
+            return
         self.connected = self.wait_connected(self.cfg.motion.connect_wait_s)
         self._send("hold")
 
@@ -137,20 +298,36 @@ class MotionPublisher(SinkBase):
         self._last = cue(frame, self.cfg, self._rates)
         self._t = float(frame[ch.T])
         self._send("run")
+        link = self.link
+        if link is not None and link.poll():  # the platform's state changed: an event
+            before = self.platform_changes[-1][1] if self.platform_changes else None
+            self.platform_changes.append([k, link.state, link.reason])
+            if before == "TRACKING":
+                self.left_tracking = True
+            if self._info is not None and self._info.post is not None:
+                self._info.post("platform", {"state": link.state, "reason": link.reason})
 
     def stats(self) -> dict[str, Any]:
-        return {
+        out: dict[str, Any] = {
             "motion_sent": self.sent,
             "motion_dropped": self.dropped,
             "motion_connected": self.connected,
         }
+        if self.link is not None:
+            out.update({"platform_ready_s": self.ready_s,
+                        "platform_states": self.platform_changes,
+                        "platform_left_tracking": self.left_tracking})
+        return out
 
     def close(self, outcome: Outcome | None = None) -> None:
         """End of a run: ``hold`` if persistent, else the end of the stream."""
         if self._sock is None:
             return
         if self.persistent:
-            self._send("hold")
+            if self.ready_pose is not None:  # between runs: hold the start pose, not neutral
+                self._start_ready()
+            else:
+                self._send("hold")
             return
         self.shutdown()
 
@@ -163,6 +340,10 @@ class MotionPublisher(SinkBase):
         """``end`` once, then close the socket (waits at most 100 ms for it to leave)."""
         if self._sock is None:
             return
+        self._stop_ready()
+        if self.link is not None:
+            self.link.close()
+            self.link = None
         if not self._ended:
             self._send("end")
             self._ended = True

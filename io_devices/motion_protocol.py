@@ -22,7 +22,11 @@ import msgpack
 from io_devices.config import Envelope  # the bridge.envelope section: plausible values
 
 VERSION = 1
-MODES = ("run", "hold", "end")
+#: run: a tick's cue; ready: the pose the next run starts from, at rest (the bridge engages to it
+#: and tracks it like a run); hold: fade to neutral, stay connected; end: the stream ends.
+MODES = ("run", "ready", "hold", "end")
+#: The modes the bridge engages on and tracks.
+TRACKED = frozenset(("run", "ready"))
 #: Numbers carried by every message, with the envelope key that bounds them (None: t).
 POSE_KEYS = ("roll", "lateral", "roll_rate", "lateral_vel", "lateral_acc")
 KEYS = ("v", "seq", "t", "stamp_ns", *POSE_KEYS, "mode")

@@ -93,6 +93,9 @@ class RunInfo:
     channels: tuple[str, ...]
     meta: dict = field(default_factory=dict)
     clock: Any = None  # the run's clock (``origin`` once it has started)
+    #: ``post(name, data)``: a sink or source reports an event of its own (the platform's
+    #: state changed); the loop hands it to every sink at the next tick, with that tick
+    post: Any = None
 
 
 @dataclass

@@ -65,4 +65,8 @@ def judge(timing: dict, q: Quality, *, ticks: int, motion: bool = False) -> dict
             say(q.motion_lost, "the motion bridge was not connected")
         elif int(timing.get("motion_dropped") or 0) > 0:
             say(q.motion_lost, f"{timing['motion_dropped']} motion messages dropped")
+        if timing.get("platform_left_tracking"):
+            left = [s for s in timing.get("platform_states") or [] if s[1] != "TRACKING"]
+            first = f" at tick {left[0][0]} ({left[0][1]}: {left[0][2]})" if left else ""
+            say(q.motion_lost, f"the platform left TRACKING{first}")
     return {"verdict": VERDICTS[worst], "verdict_reasons": reasons}

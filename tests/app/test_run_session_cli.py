@@ -219,6 +219,7 @@ def test_session_with_operator_keys_plateau_and_motion(tmp_path, lab, capsys,
         ("trigger", "K_RETURN"), ("score", None),      # run 7 measurement: finished
     ]
     bridge = Bridge(tmp_path)
+    lab.write_text(lab.read_text() + f"bridge: {{control: '{bridge.control}'}}\n")
     try:
         with Operator(steps, watch) as op:
             rc = main(["run", "--subject", "S07", "--protocol", str(proto), "--data", str(data),
@@ -283,7 +284,9 @@ def test_session_with_operator_keys_plateau_and_motion(tmp_path, lab, capsys,
     ticks, foot = bridge.read_log()
     # (a PUB socket drops silently at its high-water mark if the bridge falls behind)
     assert foot["rejected"] == 0 and foot["valid"] >= 0.8 * sum(r["ticks"] for r in runs)
-    seen = [(t["seq"], t["msg_t"], t["msg_roll"]) for t in ticks if t.get("seq") is not None]
+    # (ready messages, the start pose streamed between runs, all have t = 0: leave them out)
+    seen = [(t["seq"], t["msg_t"], t["msg_roll"]) for t in ticks
+            if t.get("seq") is not None and t["msg_t"] > 0]
     seqs = [s for s, _, _ in seen]
     assert seqs == sorted(seqs)
     groups: dict[int, list] = {}
@@ -299,7 +302,16 @@ def test_session_with_operator_keys_plateau_and_motion(tmp_path, lab, capsys,
                            rtol=0, atol=1e-12)
     states = {t["state"] for t in ticks}
     assert "ENGAGING" in states
-    assert any(t.get("event", "").endswith("simulator holds") for t in ticks)
+    # engaged once, before run 1, on its start pose; then TRACKING through every run and
+    # every screen between them (the next run's start pose streamed as "ready"), until the
+    # session's end fades it to neutral
+    first = next(i for i, t in enumerate(ticks) if (t.get("msg_t") or 0) > 0)
+    last = max(i for i, t in enumerate(ticks) if t["state"] == "TRACKING")
+    assert {t["state"] for t in ticks[first:last + 1]} == {"TRACKING"}
+    assert [t["state"] for t in ticks[last + 1:last + 2]] == ["FADING"]
+    # (the session's "end" and the test's stop of the bridge arrive within a bridge tick)
+    fade = ticks[last + 1].get("event", "")
+    assert fade.endswith(("end of stream", "stop requested")), fade
 
 
 DRIVER = """\

@@ -252,12 +252,15 @@ def test_junk_never_moves_the_platform_and_udp_carries_the_pose(tmp_path: Path) 
     try:
         # a fast headless run with --motion (not paced: most messages are dropped, the rest
         # engage briefly and fade on "end")
+        lab = tmp_path / "lab.yaml"
+        lab.write_text(f"bridge: {{control: '{b.control}'}}\n")
         hl = subprocess.run(
-            [PY, "-m", "app", "headless", "--duration", "0.5", "--motion", b.endpoint],
+            [PY, "-m", "app", "headless", "--duration", "0.5", "--motion", b.endpoint,
+             "--config", str(lab)],
             cwd=ROOT, env=ENV, capture_output=True, timeout=60,
         )
         assert hl.returncode == 0, hl.stderr
-        b.wait_state("PARKED", 10.0)
+        b.wait_state("PARKED", 20.0)
         good = ctx.socket(zmq.PUB)
         bad = ctx.socket(zmq.PUB)
         for sock in (good, bad):
@@ -323,10 +326,14 @@ def test_junk_never_moves_the_platform_and_udp_carries_the_pose(tmp_path: Path) 
         rx.close()
     head, ticks, foot = b.read_log()
     assert_within_limits(head, ticks)
-    # parked through all the junk of phase 1: exactly neutral
+    # parked through all the junk of phase 1 (the run before engaged to its start pose,
+    # -3.66 m, and faded back: PARKED is declared within the parked tolerance and the pose
+    # then settles on neutral): the junk never moved it away, not by a bit
     phase1 = ticks[marks["parked_junk"]:marks["valid_stream"]]
     assert phase1 and all(r["state"] == "PARKED" for r in phase1)
-    assert all(r["roll"] == 0.0 and r["lateral"] == 0.0 for r in phase1)
+    for axis in ("roll", "lateral"):
+        mags = [abs(r[axis]) for r in phase1]
+        assert mags[0] <= 0.0005 and all(b <= a for a, b in zip(mags, mags[1:])), axis
     # from the valid stream on, the pose only ever lies between neutral and its command
     later = ticks[marks["valid_stream"]:]
     assert all(-1e-9 <= r["roll"] <= 0.1 + 1e-9 for r in later)

@@ -61,7 +61,8 @@ def test_replay_restreams_the_recorded_cues_into_a_real_bridge(tmp_path, cfg, ca
     log = tmp_path / "bridge.jsonl"
     (tmp_path / "bridge.yaml").write_text(BRIDGE_YAML)
     lab = tmp_path / "lab.yaml"
-    lab.write_text("display: {score_seconds: 0.0, width: 320, height: 180}\n")
+    lab.write_text("display: {score_seconds: 0.0, width: 320, height: 180}\n"
+                   f"bridge: {{control: '{control}'}}\n")
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     ctx = zmq.Context()
     proc = subprocess.Popen(
@@ -75,10 +76,14 @@ def test_replay_restreams_the_recorded_cues_into_a_real_bridge(tmp_path, cfg, ca
         rc = cli(["replay", str(rec), "--motion", endpoint, "--config", str(lab), "--json"])
         out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
         assert rc == 0 and out["complete"] and out["ticks"] == 450
-        # hold + 450 run messages (the stats are taken before close sends "end"); none
-        # dropped, and the bridge was connected before tick 0
-        assert out["motion"] == {"motion_sent": 451, "motion_dropped": 0,
-                                 "motion_connected": True}
+        # the start pose ("ready") until the platform tracked it, then 450 run messages
+        # (the stats are taken before close sends "end"); none dropped, the bridge
+        # connected and TRACKING before tick 0
+        t = out["timing"]
+        assert out["motion"]["motion_dropped"] == 0 and out["motion"]["motion_connected"]
+        assert out["motion"]["motion_sent"] > 450 + 10  # ready messages engaged the bridge
+        assert t["platform_states"][0][:2] == [0, "TRACKING"] and t["platform_ready_s"] > 0
+        assert not t["platform_left_tracking"]
         _wait(ctx, control, proc, lambda st: st["state"] in ("FADING", "PARKED"), 5.0)
         proc.send_signal(signal.SIGTERM)
         assert proc.wait(20) == 0
@@ -110,4 +115,9 @@ def test_replay_restreams_the_recorded_cues_into_a_real_bridge(tmp_path, cfg, ca
     assert max(seen) == 449 and len(seen) >= 0.8 * (449 - min(seen))
     tracking = [r for r in ticks if r["state"] == "TRACKING"]
     assert len(tracking) > 100  # > 0.5 s tracking the replay at 200 Hz
+    # from the run's first message to its last the bridge tracked, never engaging mid-run
+    first = next(i for i, r in enumerate(ticks) if (r["msg_t"] or 0) > 0)
+    last = next(i for i, r in enumerate(ticks) if r["msg_t"] is not None
+                and round(r["msg_t"] / 0.01) == 449)  # the tick the last run message acted
+    assert {r["state"] for r in ticks[first:last + 1]} == {"TRACKING"}
     assert all(abs(r["lateral"] - r["msg_lateral"]) < 0.05 for r in tracking)
