@@ -53,7 +53,8 @@ def test_the_platform_tracks_from_the_first_tick_to_the_last(tmp_path, capsys):
     acting = [r for r in ticks if (r["msg_t"] or 0) >= 0.05]
     end = next(i for i, r in enumerate(acting) if round(r["msg_t"] / 0.01) == 299)
     # every bridge tick that acts on a run message, from 0.05 s to the last, is TRACKING
-    assert len(acting[:end + 1]) > 400 and {r["state"] for r in acting[:end + 1]} == {
+    # (the last run message and "end" can arrive in one bridge tick: that one may fade)
+    assert len(acting[:end]) > 400 and {r["state"] for r in acting[:end]} == {
         "TRACKING"}
     # and the ticks before the run held the start pose the run began from
     before = [r for r in ticks if r["msg_t"] == 0.0 and r["state"] == "TRACKING"]

@@ -119,5 +119,6 @@ def test_replay_restreams_the_recorded_cues_into_a_real_bridge(tmp_path, cfg, ca
     first = next(i for i, r in enumerate(ticks) if (r["msg_t"] or 0) > 0)
     last = next(i for i, r in enumerate(ticks) if r["msg_t"] is not None
                 and round(r["msg_t"] / 0.01) == 449)  # the tick the last run message acted
-    assert {r["state"] for r in ticks[first:last + 1]} == {"TRACKING"}
+    # (the last run message and "end" can arrive in one bridge tick: that one may fade)
+    assert {r["state"] for r in ticks[first:last]} == {"TRACKING"}
     assert all(abs(r["lateral"] - r["msg_lateral"]) < 0.05 for r in tracking)
