@@ -214,7 +214,11 @@ class PlateauStatus:
 
 
 class SessionRunner:
-    """Decides the next run of a subject's session and records each outcome."""
+    """Decides the next run of a subject's session and records each outcome.
+
+    A run's seed is ``seed_base + session * 1000 + run``; ``seed_base`` is 0 for a lab
+    session and, for a simulated study's subject (``lrsim simulate-study``), that subject's
+    own, kept in ``session.yaml`` so that a resumed session goes on with the same seeds."""
 
     def __init__(
         self,
@@ -225,6 +229,7 @@ class SessionRunner:
         protocol_file: str | None = None,
         session: int | None = None,
         config: Config | None = None,
+        seed_base: int | None = None,
     ) -> None:
         self.subject = check_subject(subject)
         self.data_dir = Path(data_dir)
@@ -247,6 +252,12 @@ class SessionRunner:
                     "resume it without --protocol or start a new session"
                 )
             self.protocol = stored
+            stored_base = self.seed_base
+            if seed_base is not None and seed_base != stored_base:
+                raise UsageError(
+                    f"{self.sidecar}: this session's run seeds start at {stored_base}, not "
+                    f"{seed_base}; resume it with the same seed or start a new session"
+                )
         else:
             self.protocol = protocol or Protocol()
             self.state = {
@@ -262,8 +273,15 @@ class SessionRunner:
                 "plateau": None,
                 "runs": [],
             }
+            if seed_base:  # a simulated study's subject: its own seeds (lab sessions: none)
+                self.state["seed_base"] = int(seed_base)
         self.recovered = self._recover()
         self._save()
+
+    @property
+    def seed_base(self) -> int:
+        v = self.state.get("seed_base", 0)
+        return v if isinstance(v, int) and not isinstance(v, bool) else 0
 
     # ------------------------------------------------------------------ files
     def _pick_session(self, subj_dir: Path) -> int:
@@ -405,7 +423,8 @@ class SessionRunner:
         })
         meta = {"subject": self.subject, "session": self.session, "run": number,
                 "kind": kind, "condition": cond.name, "protocol": self.protocol.name}
-        return RunPlan(number, kind, cond, cfg, seed=self.session * 1000 + number,
+        seed = self.seed_base + self.session * 1000 + number
+        return RunPlan(number, kind, cond, cfg, seed=seed,
                        path=self.run_path(number), meta=meta, plateau_pending=pending)
 
     # ------------------------------------------------------------------ outcomes & actions

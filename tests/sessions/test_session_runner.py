@@ -162,3 +162,20 @@ def test_protocol_file_errors_name_file_and_line(tmp_path):
         assert msg in str(e.value), (text, str(e.value))
     with pytest.raises(ConfigError, match="no such protocol file"):
         load_protocol(tmp_path / "missing.yaml")
+
+
+def test_seed_base_gives_a_simulated_subject_its_own_seeds(tmp_path):
+    proto = Protocol(conditions=MODEL[:1], training=Training(rule="fixed", runs=1),
+                     measurement=Measurement(runs=1))
+    lab = SessionRunner(tmp_path, "L1", protocol=proto)
+    assert lab.next_plan().seed == 1000 + 1  # a lab session: session * 1000 + run
+    assert "seed_base" not in yaml.safe_load(lab.sidecar.read_text())
+    r = SessionRunner(tmp_path, "S1", protocol=proto, seed_base=300_000)
+    assert r.next_plan().seed == 300_000 + 1000 + 1
+    r.fly_next(fly)
+    assert read_run(r.run_path(1)).run["seed"] == 300_000 + 1000 + 1
+    assert yaml.safe_load(r.sidecar.read_text())["seed_base"] == 300_000
+    again = SessionRunner(tmp_path, "S1")  # resumed: the stored base goes on
+    assert again.next_plan().seed == 300_000 + 1000 + 2
+    with pytest.raises(UsageError, match="seeds start at 300000, not 7"):
+        SessionRunner(tmp_path, "S1", seed_base=7)
