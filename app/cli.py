@@ -10,7 +10,7 @@ import sys
 from app.commands.dispatch import optional_module
 from app.errors import USER_ERRORS
 
-#: Subcommands in the order ``--help`` lists them.
+#: Subcommand modules (``app/commands/<name>.py``) in the order ``--help`` lists them.
 COMMANDS = (
     "headless",
     "run",
@@ -20,6 +20,7 @@ COMMANDS = (
     "summary",
     "identify",
     "analyze",
+    "simulate_study",  # lrsim simulate-study
     "reproduce",
     "calibrate",
     "bridge",

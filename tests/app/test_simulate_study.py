@@ -1,0 +1,162 @@
+"""``lrsim simulate-study``: four simulated subjects (FB, LFF,
+RLFF, RLFF) written as real session folders. The study
+is kept small for CI (a protocol with a 3-run plateau window and 4 measurement runs); the
+full-size study (default protocol, 10 measurement runs) is in the README."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import yaml
+
+from app.cli import main
+from app.commands.simulate_study import NOVICE_K_E_Y, NOVICE_REMNANT, TAU_RUNS
+from sessions.runfile import read_run
+from sessions.session import read_sidecar
+
+SETS = ("FB", "LFF", "RLFF", "RLFF")
+PROTOCOL = {"training": {"rule": "plateau", "runs": 3, "window": 3, "tolerance": 0.15,
+                         "max_runs": 12},
+            "measurement": {"runs": 4}}
+
+
+@pytest.fixture(scope="module")
+def study(tmp_path_factory):
+    root = tmp_path_factory.mktemp("study")
+    proto = root / "protocol.yaml"
+    proto.write_text(yaml.safe_dump(PROTOCOL))
+    data = root / "DATA"
+    assert main(["simulate-study", "--data", str(data), "--subjects", ",".join(SETS),
+                 "--protocol", str(proto)]) == 0
+    return data
+
+
+def _session(data, i):
+    return data / f"sub-S{i + 1:02d}" / "ses-01"
+
+
+def _runs(folder):
+    return sorted(folder.glob("*.lrrun"))
+
+
+def _plateau(rms, tr) -> bool:
+    """The protocol's rule after these training runs: the last ``window`` RMS(e_y) within
+    ``tolerance`` of their mean, at least ``runs`` runs."""
+    win = rms[-tr["window"]:]
+    mean = sum(win) / len(win)
+    return len(rms) >= tr["runs"] and max(abs(v - mean) for v in win) / mean <= tr["tolerance"]
+
+
+def test_one_finished_session_per_subject_trained_by_the_protocols_rule(study):
+    data = study
+    tr = PROTOCOL["training"]
+    assert sorted(p.name for p in data.iterdir()) == ["sub-S01", "sub-S02", "sub-S03",
+                                                      "sub-S04"]
+    for i, name in enumerate(SETS):
+        ses = _session(data, i)
+        side = read_sidecar(ses)
+        assert side["status"] == "finished" and side["subject"] == f"S{i + 1:02d}"
+        assert side["protocol"]["conditions"][0]["pilot"] == name
+        assert side["protocol"]["conditions"][0]["input"] == "model"
+        assert (ses / "learning_curve.png").stat().st_size > 10000
+        kinds = [r["kind"] for r in side["runs"]]
+        n_train = kinds.count("training")
+        assert kinds == ["training"] * n_train + ["measurement"] * 4
+        # training stopped at the first count where the plateau rule holds (or at max_runs):
+        # the rule recomputed from the run files themselves
+        rms = [read_run(p).metrics()["rms_ey_m"] for p in _runs(ses)[:n_train]]
+
+        stops = [k for k in range(tr["window"], n_train + 1) if _plateau(rms[:k], tr)]
+        assert (stops and stops[0] == n_train) or (not stops and n_train == tr["max_runs"])
+        assert side["plateau"]["confirmed"] is True
+
+
+def test_training_moves_from_the_novice_to_the_subjects_set(study, cfg):
+    data = study
+    ses = _session(data, 1)  # LFF
+    files = _runs(ses)
+    side = read_sidecar(ses)
+    train = [files[k] for k, r in enumerate(side["runs"]) if r["kind"] == "training"]
+    for n, f in enumerate(train, 1):
+        d = read_run(f)
+        p = 1.0 - math.exp(-(n - 1) / TAU_RUNS)
+        name = f"LFF-t{n:02d}"
+        assert d.run["pilot"] == name and d.run["kind"] == "training"
+        c = d.config
+        assert c.pilot.model == name
+        assert c.pilot.sets[name].K_t_y == pytest.approx(p, abs=1e-12)
+        assert c.pilot.sets[name].K_t_phi == 0.0
+        assert c.pilot.K_e_y == pytest.approx((NOVICE_K_E_Y + (1 - NOVICE_K_E_Y) * p) * 0.15)
+        assert c.remnant.intensity == pytest.approx(
+            (1 + (NOVICE_REMNANT - 1) * (1 - p)) * cfg.remnant.intensity)
+        assert d.run["simulated"]["progress"] == pytest.approx(p)
+        assert c.pilot.sets["LFF"].K_t_y == 1.0  # the table's sets are still there
+    meas = [files[k] for k, r in enumerate(side["runs"]) if r["kind"] == "measurement"]
+    for f in meas:
+        d = read_run(f)
+        assert d.run["pilot"] == "LFF" and d.run["remnant"] is True
+        assert d.config.pilot.K_e_y == cfg.pilot.K_e_y
+        assert d.config.remnant.intensity == cfg.remnant.intensity
+        assert set(d.config.pilot.sets) == set(cfg.pilot.sets)
+    first = read_run(train[0]).metrics()["rms_ey_m"]
+    final = np.mean([read_run(f).metrics()["rms_ey_m"] for f in meas])
+    assert first > 3.0 * final  # the novice (pure feedback, half K_e_y) is far worse
+
+
+def test_every_subject_has_its_own_seeds(study):
+    data = study
+    us = []
+    for i in (2, 3):  # the two RLFF subjects
+        for f in _runs(_session(data, i)):
+            d = read_run(f)
+            assert d.run["seed"] == (i + 1) * 100_000 + 1000 + d.run["run"]
+        us.append(read_run(_runs(_session(data, i))[-1]).channels["u"])
+    assert not np.array_equal(us[0], us[1])
+
+
+def test_runs_verify_summarise_and_export(study, tmp_path, capsys):
+    data = study
+    first_training = _runs(_session(data, 1))[0]
+    last_measurement = _runs(_session(data, 3))[-1]
+    for f in (first_training, last_measurement):
+        assert main(["replay", str(f), "--verify"]) == 0
+    assert main(["summary", str(_session(data, 0))]) == 0
+    out = capsys.readouterr().out
+    assert "measurement" in out and "training" in out
+    assert main(["export", str(last_measurement), "--to", "csv",
+                 "--out", str(tmp_path / "r.csv")]) == 0
+    assert (tmp_path / "r.csv").stat().st_size > 100000
+
+
+def test_simulate_study_errors(tmp_path, capsys):
+    assert main(["simulate-study", "--data", str(tmp_path / "D"), "--subjects",
+                 "FB,NOPE"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "'NOPE' is not one of FB, RFF, LFF, RLFF" in err
+    assert not (tmp_path / "D").exists()
+    assert main(["simulate-study", "--data", str(tmp_path / "D"), "--subjects", "FB,,LFF"]) == 2
+    assert main(["simulate-study", "--data", str(tmp_path / "D"), "--subjects", "FB",
+                 "--seed", "-1"]) == 2
+
+
+def test_a_set_from_the_config_and_no_second_study_on_top(tmp_path, capsys):
+    conf = tmp_path / "half.yaml"
+    conf.write_text("pilot:\n  sets:\n    HALF: {K_t_y: 0.5, K_t_phi: 0.5}\n")
+    proto = tmp_path / "p.yaml"
+    proto.write_text(yaml.safe_dump({"training": {"rule": "fixed", "runs": 1},
+                                     "measurement": {"runs": 1}}))
+    args = ["simulate-study", "--data", str(tmp_path / "D"), "--subjects", "HALF",
+            "--protocol", str(proto), "--config", str(conf), "--seed", "3"]
+    assert main(args) == 0
+    ses = tmp_path / "D" / "sub-S01" / "ses-01"
+    train, meas = _runs(ses)
+    assert read_run(train).run["pilot"] == "HALF-t01"
+    assert read_run(train).config.pilot.sets["HALF-t01"].K_t_y == 0.0  # n = 1: the novice
+    assert read_run(meas).run["pilot"] == "HALF"
+    assert read_run(meas).run["seed"] == 3 * 100_000_000 + 100_000 + 1000 + 2
+    assert main(["replay", str(train), "--verify"]) == 0
+    capsys.readouterr()
+    assert main(args) == 2  # finished: never pooled with a second simulation
+    assert "already there" in capsys.readouterr().err
