@@ -1,9 +1,11 @@
-"""``lrsim analyze DIR --out OUT``: the paper's analysis (Figs. 13-18) of a folder of runs as a
-self-contained HTML page plus JSON and CSV of every plotted number."""
+"""``lrsim analyze DATA --out OUT``: the paper's analysis (Figs. 13-18, the Results'
+comparisons) of a study, a session or any folder of runs, as a self-contained HTML page plus
+JSON and CSV of every plotted number (``sessions.report``)."""
 
 from __future__ import annotations
 
 import argparse
+import math
 
 from app.commands.common import add_config_arg
 from app.commands.identify import _nk, _order
@@ -12,13 +14,34 @@ from app.commands.identify import _nk, _order
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "analyze",
-        help="HTML report of a session: Figs. 13-18 of the paper from the run files",
-        description="Measurement runs come from session.yaml (run kinds) if the folder has "
-        "one, else every complete run. The ARX order is chosen by the paper's rule unless "
-        "--na/--nb are given; delays per run by the delay rule unless --nk is given.",
+        help="HTML report of a study (every sub-*/ses-*) or a session: Figs. 13-18 of the "
+        "paper from the run files",
+        description="DATA is a study folder (every sub-*/ses-* session folder in it, a "
+        "subject's measurement runs pooled over its sessions), a subject's folder, a session "
+        "folder or any folder of .lrrun files. Measurement runs come from session.yaml (run "
+        "kinds) if the folder has one, else every complete run; runs whose timing verdict "
+        "is 'invalid' (footer or session.yaml) and runs the experimenter repeated are left "
+        "out and listed. A study with several protocol conditions is analysed per "
+        "condition. The ARX order is chosen from all measurement runs of all subjects "
+        "pooled unless --na/--nb are given: by the plateau rule (the first order on the "
+        "paper's path where every fit is stable and the mean VAF is within 0.1 pp of the "
+        "best: the paper's 'maximum average quality of fit'), or --rule paper (its walk, "
+        "stopping at the first drop of the mean VAF); both are reported. A subject the "
+        "pooled order does not represent (an unstable fit, or a mean VAF more than 2 pp "
+        "below its own order's) is said so, and the nearest sets are then decided at each "
+        "subject's own order. Delays per run by the delay rule unless --nk is given. For "
+        "each subject: best max|e_y| "
+        "against Fig. 6 at the study's disturbance, and the pilot set whose Eq. 19 is "
+        "nearest to its mean Y_ft+ey over 0.3-6 rad/s (the RMS complex log ratio in dB: "
+        "1 rad of phase counts as 8.69 dB).",
     )
-    p.add_argument("folder", metavar="DIR", help="session folder (or any folder of .lrrun)")
+    p.add_argument("folder", metavar="DATA",
+                   help="study folder (sub-*/ses-*), subject folder, session folder or any "
+                   "folder of .lrrun files")
     p.add_argument("--out", required=True, metavar="OUT", help="output folder")
+    p.add_argument("--rule", choices=("plateau", "paper"), default="plateau",
+                   help="order rule over the pooled measurement runs (default plateau; both "
+                   "are reported)")
     p.add_argument("--na", type=_order, default=None, help="fix n_a (default: order rule)")
     p.add_argument("--nb", type=_order, default=None, help="fix n_b (default: order rule)")
     p.add_argument("--nk", type=_nk, default=None, metavar="NK_FT,NK_EY",
@@ -33,29 +56,70 @@ def register(sub: argparse._SubParsersAction) -> None:
 def main(args: argparse.Namespace) -> int:
     from app.commands.common import config_from_args, print_json
     from app.errors import UsageError
-    from sessions.report import analyze_runs, load_folder, write_report
+    from sessions.report import analyze_runs, groups_of, load_study, write_report
 
     if (args.na is None) != (args.nb is None):
         raise UsageError("--na and --nb go together (or leave both to the order rule)")
     if args.max_order < 1:
         raise UsageError("--max-order must be at least 1")
-    runs = load_folder(args.folder)
+    runs = load_study(args.folder)
     res = analyze_runs(runs, config_from_args(args), na=args.na, nb=args.nb, nk=args.nk,
-                       orders=range(1, args.max_order + 1))
+                       orders=range(1, args.max_order + 1), rule=args.rule)
     paths = write_report(res, args.out, title=f"lrsim analysis of {args.folder}")
+    groups = groups_of(res)
     summary = {
         "runs": len(res["runs"]),
         "measurement_runs": len(res["measurement_runs"]),
-        "order": res.get("order", {}).get("chosen"),
-        "vaf_mean": res.get("vaf_mean"),
+        "left_out": len(res["left_out"]),
+        "subjects": len(res["subject_ids"]),
+        "conditions": {c or "": _group_summary(g) for c, g in groups},
         "files": {k: str(v) for k, v in paths.items()},
     }
+    if len(groups) == 1:
+        summary.update(summary["conditions"][groups[0][0] or ""])
     if args.json:
         print_json(summary)
-    else:
-        print(f"{summary['runs']} runs, {summary['measurement_runs']} measurement runs")
-        if summary["order"]:
-            print(f"ARX n_a={summary['order']['na']} n_b={summary['order']['nb']}, "
-                  f"mean VAF {summary['vaf_mean']:.1f} %")
-        print(f"report: {paths['html']}")
+        return 0
+    print(f"{summary['subjects']} subject(s), {summary['runs']} runs, "
+          f"{summary['measurement_runs']} measurement runs, {summary['left_out']} left out")
+    for c, g in groups:
+        if len(groups) > 1:
+            print(f"condition {c}:")
+        o = g.get("order")
+        if o:
+            print(f"  ARX n_a={o['chosen']['na']} n_b={o['chosen']['nb']} ({o['rule']}; paper's "
+                  f"rule ({o['paper']['na']},{o['paper']['nb']}), plateau rule "
+                  f"({o['plateau']['na']},{o['plateau']['nb']})), mean VAF "
+                  f"{g['vaf_mean']:.1f} %")
+            if not o["represents_all"]:
+                print(f"  {o['note']}")
+        f6 = g.get("fig6")
+        if f6:
+            print(f"  Fig. 6 at {f6['disturbance_gain_deg']:g} deg: "
+                  + ", ".join(f"{m} {v:.2f} m" for m, v in f6["max_ey_m"].items()))
+        for s, v in g.get("subjects", {}).items():
+            near = v.get("nearest_model")
+            dist = v.get("nearest_distance_db")
+            print(f"  {s}: {len(v['measurement_runs'])} measurement runs, best max|e_y| "
+                  f"{_m(v.get('best_max_ey_m'))}, mean VAF {_p(v.get('mean_vaf_pct'))}"
+                  + (f", nearest {near} ({dist:.2f} dB, {v['decided_with']})" if near else ""))
+    print(f"report: {paths['html']}")
     return 0
+
+
+def _group_summary(g: dict) -> dict:
+    o = g.get("order")
+    return {
+        "order": o.get("chosen") if o else None,
+        "vaf_mean": g.get("vaf_mean"),
+        "represents_all": o.get("represents_all") if o else None,
+        "nearest": {s: v.get("nearest_model") for s, v in g.get("subjects", {}).items()},
+    }
+
+
+def _m(v) -> str:
+    return f"{v:.3f} m" if isinstance(v, float) and math.isfinite(v) else "-"
+
+
+def _p(v) -> str:
+    return f"{v:.1f} %" if isinstance(v, float) and math.isfinite(v) else "-"

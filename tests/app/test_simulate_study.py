@@ -1,11 +1,14 @@
-"""``lrsim simulate-study``: four simulated subjects (FB, LFF,
-RLFF, RLFF) written as real session folders. The study
+"""``lrsim simulate-study`` then ``lrsim analyze DATA``: four simulated subjects (FB, LFF,
+RLFF, RLFF) written as real session folders, and the whole-study analysis of them. The study
 is kept small for CI (a protocol with a 3-run plateau window and 4 measurement runs); the
 full-size study (default protocol, 10 measurement runs) is in the README."""
 
 from __future__ import annotations
 
+import csv
+import json
 import math
+import re
 
 import numpy as np
 import pytest
@@ -31,6 +34,13 @@ def study(tmp_path_factory):
     assert main(["simulate-study", "--data", str(data), "--subjects", ",".join(SETS),
                  "--protocol", str(proto)]) == 0
     return data
+
+
+@pytest.fixture(scope="module")
+def analysis(study):
+    out = study.parent / "OUT"
+    assert main(["analyze", str(study), "--out", str(out)]) == 0
+    return study, out, json.loads((out / "analysis.json").read_text())
 
 
 def _session(data, i):
@@ -128,6 +138,62 @@ def test_runs_verify_summarise_and_export(study, tmp_path, capsys):
     assert main(["export", str(last_measurement), "--to", "csv",
                  "--out", str(tmp_path / "r.csv")]) == 0
     assert (tmp_path / "r.csv").stat().st_size > 100000
+
+
+def test_analyze_pools_the_study_and_finds_each_subjects_set(analysis, cfg):
+    data, out, res = analysis
+    assert res["subject_ids"] == ["S01", "S02", "S03", "S04"]
+    assert res["conditions"] == ["model"]
+    assert len(res["measurement_runs"]) == 16 and res["left_out"] == []
+    o = res["order"]
+    assert isinstance(o["chosen"]["na"], int) and isinstance(o["chosen"]["nb"], int)
+    assert o["rule"] == "plateau" and len(o["table"]["vaf"]) == 16  # all 16 runs pooled
+    assert {"paper", "plateau", "bic"} <= set(o)
+    for (sid, v), name in zip(res["subjects"].items(), SETS):
+        assert len(v["measurement_runs"]) == 4
+        assert v["nearest_model"] == name, (sid, v["distances"])
+        assert v["input"] == [f"model {name}"]
+        d = v["distances"]["pooled_order" if v["decided_with"] == "pooled order"
+                           else "own_order"]
+        assert v["nearest_distance_db"] == min(x["d_db"] for x in d.values())
+        # best max|e_y| is that of the files: the smallest over all the subject's runs
+        files = _runs(_session(data, int(sid[1:]) - 1))
+        best = min(np.max(np.abs(read_run(f).channels["e_y"][500:])) for f in files)
+        assert v["best_max_ey_m"] == pytest.approx(best, rel=1e-12)
+        assert 50.0 < v["mean_vaf_pct"] < 100.0
+    # Fig. 6 at the study's disturbance, from the batch kernel
+    from pilot_models.batch import metrics, simulate
+
+    f6 = res["fig6"]
+    assert f6["disturbance_gain_deg"] == 4.0
+    for m in ("FB", "RLFF"):
+        want = metrics(simulate(cfg, m, remnant=False, gain=4.0), cfg)["max_ey_m"]
+        assert f6["max_ey_m"][m] == pytest.approx(want, rel=1e-12)
+    assert 2.9 < f6["max_ey_m"]["FB"] < 3.1 and 0.25 < f6["max_ey_m"]["RLFF"] < 0.3
+    s = res["subjects"]
+    assert "FB" in s["S03"]["fig6_better_than"] and "LFF" in s["S03"]["fig6_better_than"]
+    assert "RLFF" in s["S02"]["fig6_worse_than"]
+
+
+def test_study_csv_has_one_row_per_run(analysis):
+    data, out, res = analysis
+    with (out / "runs.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    files = sorted(data.glob("sub-*/ses-*/*.lrrun"))
+    assert len(rows) == len(files) == len(res["runs"])
+    assert [r["name"] for r in rows] == [f.name for f in files]
+    for r in rows:
+        m = re.fullmatch(r"sub-(S\d\d)_ses-(\d\d)_run-(\d{3})\.lrrun", r["name"])
+        assert (r["subject"], int(r["session"]), int(r["run"])) == (
+            m.group(1), int(m.group(2)), int(m.group(3)))
+        assert r["condition"] == "model" and r["verdict"] == ""
+        assert (r["vaf_pct"] != "") == (r["kind"] == "measurement")
+    with (out / "subjects.csv").open() as fh:
+        subj = list(csv.DictReader(fh))
+    assert [r["nearest_model"] for r in subj] == list(SETS)
+    page = (out / "report.html").read_text()
+    assert len(re.findall(r'src="data:image/png;base64,', page)) == 6
+    assert "http://" not in page and "https://" not in page
 
 
 def test_simulate_study_errors(tmp_path, capsys):
