@@ -170,7 +170,8 @@ def two_subjects(cfg):
     return runs, analyze_runs(runs, cfg, na=4, nb=3, orders=range(1, 7))
 
 
-def test_a_subject_the_pooled_order_misses_is_said_and_decided_at_its_own_order(two_subjects):
+def test_a_subject_the_pooled_order_misses_is_said_and_decided_at_its_own_order(two_subjects,
+                                                                               tmp_path):
     _, res = two_subjects
     o = res["order"]
     assert o["rule"] == "given" and o["chosen"] == {"na": 4, "nb": 3}
@@ -190,6 +191,9 @@ def test_a_subject_the_pooled_order_misses_is_said_and_decided_at_its_own_order(
     d = s["P2"]["distances"]["own_order"]
     assert s["P2"]["nearest_distance_db"] == d["RLFF"]["d_db"] == min(
         v["d_db"] for v in d.values())
+    page = write_report(res, tmp_path)["html"].read_text()
+    assert "Given (--na/--nb) for all 6 measurement runs" in page
+    assert "ARX(4,3) does not represent every subject: P2: mean VAF" in page
 
 
 def test_figures_plot_each_subjects_numbers(two_subjects):
