@@ -464,7 +464,8 @@ def one_blas_thread():
     are small (a run's regressor is 5500 x 90): a second thread gains nothing, and on a
     machine whose cores are busy OpenBLAS's spinning threads made one QR 60x slower (0.73 s
     instead of 0.012 s). Through threadpoolctl when it is installed, else through the
-    libraries' own ``*_set_num_threads`` (Linux: the OpenBLAS copies numpy and scipy load)."""
+    libraries' own ``*_set_num_threads`` (Linux: the OpenBLAS copies numpy and scipy load;
+    scipy's is loaded first, since the fits import scipy.linalg only when they run)."""
     try:
         from threadpoolctl import threadpool_limits
     except ImportError:
@@ -474,6 +475,8 @@ def one_blas_thread():
             yield
         return
     import ctypes
+
+    import scipy.linalg  # noqa: F401 - load scipy's OpenBLAS (the fits use it) to hold it too
 
     held = []
     try:

@@ -231,3 +231,36 @@ def _close(figs) -> None:
 
     for f in figs.values():
         plt.close(f)
+
+
+def test_the_analysis_holds_openblas_to_one_thread():
+    """Every OpenBLAS the process has loaded (numpy's, and scipy's, which the fits import
+    lazily) runs one thread inside ``one_blas_thread`` and its own count again after."""
+    import ctypes
+
+    from sessions.report import one_blas_thread
+
+    def counts():
+        with open("/proc/self/maps") as fh:
+            libs = sorted({ln.split()[-1] for ln in fh if "openblas" in ln.lower()
+                           and ln.split()[-1].startswith("/")})
+        out = {}
+        for path in libs:
+            lib = ctypes.CDLL(path)
+            for name in ("scipy_openblas_get_num_threads64_", "scipy_openblas_get_num_threads",
+                         "openblas_get_num_threads64_", "openblas_get_num_threads"):
+                if hasattr(lib, name):
+                    out[path] = int(getattr(lib, name)())
+                    break
+        return out
+
+    with one_blas_thread():
+        inside = counts()
+    before = counts()
+    if not inside:
+        pytest.skip("no OpenBLAS with a thread count in this process")
+    assert set(inside) == set(before)  # every copy loaded, scipy's included, was held
+    assert set(inside.values()) == {1}
+    with one_blas_thread():
+        pass
+    assert counts() == before
