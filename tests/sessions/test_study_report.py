@@ -256,6 +256,8 @@ def test_the_analysis_holds_openblas_to_one_thread():
 
     with one_blas_thread():
         inside = counts()
+    import scipy.linalg  # noqa: F401 - the fits load it; it must have been held too
+
     before = counts()
     if not inside:
         pytest.skip("no OpenBLAS with a thread count in this process")
