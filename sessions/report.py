@@ -466,6 +466,8 @@ def one_blas_thread():
     instead of 0.012 s). Through threadpoolctl when it is installed, else through the
     libraries' own ``*_set_num_threads`` (Linux: the OpenBLAS copies numpy and scipy load;
     scipy's is loaded first, since the fits import scipy.linalg only when they run)."""
+    import scipy.linalg  # noqa: F401 - load scipy's OpenBLAS (the fits use it) to hold it too
+
     try:
         from threadpoolctl import threadpool_limits
     except ImportError:
@@ -475,8 +477,6 @@ def one_blas_thread():
             yield
         return
     import ctypes
-
-    import scipy.linalg  # noqa: F401 - load scipy's OpenBLAS (the fits use it) to hold it too
 
     held = []
     try:

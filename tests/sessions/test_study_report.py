@@ -8,6 +8,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
 
 import msgpack
 import numpy as np
@@ -233,36 +234,46 @@ def _close(figs) -> None:
         plt.close(f)
 
 
+_COUNTS = """
+import ctypes, json, sys
+from sessions.report import one_blas_thread
+
+def counts():
+    with open("/proc/self/maps") as fh:
+        libs = sorted({ln.split()[-1] for ln in fh if "openblas" in ln.lower()
+                       and ln.split()[-1].startswith("/")})
+    out = {}
+    for path in libs:
+        lib = ctypes.CDLL(path)
+        for name in ("scipy_openblas_get_num_threads64_", "scipy_openblas_get_num_threads",
+                     "openblas_get_num_threads64_", "openblas_get_num_threads"):
+            if hasattr(lib, name):
+                out[path] = int(getattr(lib, name)())
+                break
+    return out
+
+fresh = "scipy" not in sys.modules
+with one_blas_thread():
+    inside = counts()
+import scipy.linalg  # the fits load it lazily: it must have been held too
+print(json.dumps({"fresh": fresh, "inside": inside, "after": counts()}))
+"""
+
+
 def test_the_analysis_holds_openblas_to_one_thread():
-    """Every OpenBLAS the process has loaded (numpy's, and scipy's, which the fits import
-    lazily) runs one thread inside ``one_blas_thread`` and its own count again after."""
-    import ctypes
+    """Every OpenBLAS the process loads (numpy's, and scipy's, which the fits import only
+    when they run) runs one thread inside ``one_blas_thread``, and its own count after; in a
+    fresh interpreter, where scipy is not loaded yet."""
+    import subprocess
+    import sys
 
-    from sessions.report import one_blas_thread
-
-    def counts():
-        with open("/proc/self/maps") as fh:
-            libs = sorted({ln.split()[-1] for ln in fh if "openblas" in ln.lower()
-                           and ln.split()[-1].startswith("/")})
-        out = {}
-        for path in libs:
-            lib = ctypes.CDLL(path)
-            for name in ("scipy_openblas_get_num_threads64_", "scipy_openblas_get_num_threads",
-                         "openblas_get_num_threads64_", "openblas_get_num_threads"):
-                if hasattr(lib, name):
-                    out[path] = int(getattr(lib, name)())
-                    break
-        return out
-
-    with one_blas_thread():
-        inside = counts()
-    import scipy.linalg  # noqa: F401 - the fits load it; it must have been held too
-
-    before = counts()
-    if not inside:
-        pytest.skip("no OpenBLAS with a thread count in this process")
-    assert set(inside) == set(before)  # every copy loaded, scipy's included, was held
-    assert set(inside.values()) == {1}
-    with one_blas_thread():
-        pass
-    assert counts() == before
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "2"}
+    out = subprocess.run([sys.executable, "-c", _COUNTS], capture_output=True, text=True,
+                         check=True, env=env).stdout
+    res = json.loads(out.strip().splitlines()[-1])
+    if not res["after"]:
+        pytest.skip("no OpenBLAS with a thread count here")
+    assert res["fresh"] is True  # scipy was not loaded before the analysis
+    assert set(res["inside"]) == set(res["after"])  # every copy, scipy's included, was held
+    assert set(res["inside"].values()) == {1}
+    assert set(res["after"].values()) == {2}  # and given its own count back
