@@ -28,7 +28,7 @@ condition at a time; with one, the keys sit at the top of the result as they alw
   order), and by the paper's walk (``pilot_models.order.paper_rule``: raise the order while
   the mean VAF rises). Both are reported. The walk is the paper's procedure but stops early
   on erratic low orders: on 16 runs of simulated FB, LFF, RLFF, RLFF subjects it stopped at
-  ARX(2, 1) with a mean VAF of -1 %, where the plateau rule found ARX(5, 4) at 86 %.
+  ARX(2, 1) with a mean VAF of -1 %, where the plateau rule found ARX(5, 4) at 85 %.
 * Fig. 16: VAF (Eq. 22) of every measurement run at the chosen order, per subject.
 * Fig. 17: Y_ft+ey of each subject's runs and their complex mean; Fig. 18: every subject's
   mean against Eq. 19 of every pilot set (the config's and those the measurement runs were
