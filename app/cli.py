@@ -10,7 +10,7 @@ import sys
 from app.commands.dispatch import optional_module
 from app.errors import USER_ERRORS
 
-#: Subcommand modules (``app/commands/<name>.py``) in the order ``--help`` lists them.
+#: Subcommands in the order ``--help`` lists them.
 COMMANDS = (
     "headless",
     "run",
