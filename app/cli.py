@@ -15,12 +15,14 @@ COMMANDS = (
     "headless",
     "run",
     "devices",
+    "preflight",
+    "latency-test",
     "replay",
     "export",
     "summary",
     "identify",
     "analyze",
-    "simulate_study",  # lrsim simulate-study
+    "simulate-study",
     "reproduce",
     "calibrate",
     "bridge",
@@ -39,7 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"lrsim {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name in COMMANDS:
-        mod = optional_module(f"app.commands.{name}")
+        mod = optional_module(f"app.commands.{name.replace('-', '_')}")
         if mod is not None:
             mod.register(sub)
     return parser

@@ -74,6 +74,10 @@ display:                  # SPEC §11
   score_seconds: 3.0      # how long the score screen stays after a run
   draw_every: 0           # draw every tick (1), every other tick (2), or 0: decide from the
                           # measured render time (every other tick if 100 Hz does not fit)
+  vsync: false            # present on the vertical sync (monitors that tear; the flip waits)
+  visual_delay_ms: 0.0    # show each frame this much later (whole ticks; the paper's ~40 ms)
+  measured_latency_ms: -1.0  # stick -> light, from a photodiode (lrsim latency-test); -1: not
+  measured_latency_note: ""  # measured. How and when it was (goes into every run's header)
 
 motion:                   # SPEC §10
   roll_gain: 0.5
@@ -131,3 +135,11 @@ bridge:                   # lrsim bridge: stream -> limited platform commands (d
     roll_rate: 10.0       # rad/s
     lateral_vel: 20.0     # m/s
     lateral_acc: 50.0     # m/s^2
+
+quality:                  # a run's timing verdict: ok | degraded | invalid (sessions/quality.py)
+  degraded_late_ticks: 0  # more ticks than this > 2 ms late: degraded
+  degraded_max_late_ms: 2.0
+  invalid_late_fraction: 0.01  # more than 1 % of the ticks late: invalid
+  invalid_max_late_ms: 50.0    # one tick later than this (a visible freeze): invalid
+  display_fallback: degraded   # the display drew every other tick
+  motion_lost: invalid         # --motion asked for, bridge not connected or messages dropped

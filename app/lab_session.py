@@ -37,7 +37,7 @@ class Session:
         protocol = load_protocol(args.protocol, cfg) if args.protocol else None
         check_subject(args.subject)
         # Before the runner writes anything: a bad endpoint must not leave an empty session.
-        self.rig = Rig.open(cfg, window=False, motion=args.motion)
+        self.rig = Rig.open(cfg, window=False, motion=args.motion, lsl=args.lsl)
         try:
             self.runner = SessionRunner(
                 args.data or "data",
@@ -151,7 +151,7 @@ class Session:
             seed=plan.seed, realtime=True, rt_priority=self.args.rt_priority, window=True,
             show_score=False, record=str(plan.path),
             meta={**plan.meta, "input": c.input, "pilot": c.pilot if c.input == "model" else None},
-            motion="" if self.rig.motion is not None else None,
+            motion="" if self.rig.motion is not None else None, lsl=self.rig.lsl is not None,
         )
 
     def fly(self, source, expected: int):
@@ -189,6 +189,10 @@ class Session:
             if r.next_plan() is None:
                 print(f"  this session is {r.status}; nothing to fly", flush=True)
                 return 0
+            if self.rig.lsl is not None and self.args.lsl_wait:  # before the trigger screen
+                from app.runs import wait_for_lsl
+
+                wait_for_lsl(self.rig.lsl, self.args.lsl_wait)
             self.rig.window = open_window(
                 self.cfg, f"lrsim sub-{r.subject} ses-{r.session:02d}")
             ended = self._loop(overlay)
@@ -276,6 +280,11 @@ class Session:
             _, entry = res
             ok = entry["complete"]
             outcome = "completed" if ok else f"ABORTED ({entry['reason']})"
+            verdict = entry.get("verdict")
+            if verdict and verdict != "ok":  # the experimenter's console only, never the score
+                outcome += f" [timing {verdict.upper()}"
+                outcome += ": run repeated]" if (verdict == "invalid"
+                                                 and r.protocol.repeat_invalid) else "]"
             print(f"{entry['run']:>4}  {entry['kind']:<11} {_m(entry['rms_ey_m'])} "
                   f"{_m(entry['max_ey_m'])}  {outcome}   {self.progress(entry['kind'])}",
                   flush=True)
