@@ -11,7 +11,8 @@ and the run's header and footer. ``analyze_runs`` computes the numbers from thos
 
 What counts (``RunSignals.left_out``): a measurement run is a complete run of kind
 "measurement" that is not left out; a run is left out when its timing verdict (the footer's
-``timing.verdict`` or its ``session.yaml`` entry's) is "invalid", or when the experimenter
+``timing.verdict`` or its ``session.yaml`` entry's ``verdict``) is "invalid" (either place
+saying so is enough; "degraded" runs count), or when the experimenter
 repeated it (``excluded`` in ``session.yaml``: the session's counts leave it out too). Left-out
 runs are listed, drawn as crosses in Fig. 13, and used nowhere else.
 

@@ -186,7 +186,7 @@ def test_study_csv_has_one_row_per_run(analysis):
         m = re.fullmatch(r"sub-(S\d\d)_ses-(\d\d)_run-(\d{3})\.lrrun", r["name"])
         assert (r["subject"], int(r["session"]), int(r["run"])) == (
             m.group(1), int(m.group(2)), int(m.group(3)))
-        assert r["condition"] == "model" and r["verdict"] == ""
+        assert r["condition"] == "model" and r["verdict"] == "ok"  # the loop's verdict
         assert (r["vaf_pct"] != "") == (r["kind"] == "measurement")
     with (out / "subjects.csv").open() as fh:
         subj = list(csv.DictReader(fh))

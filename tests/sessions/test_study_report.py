@@ -83,11 +83,12 @@ def test_runs_with_an_invalid_timing_verdict_are_left_out_and_listed(one_subject
     ses = one_subject / "sub-S01" / "ses-01"
     files = sorted(ses.glob("*.lrrun"))
     side = yaml.safe_load((ses / "session.yaml").read_text())
-    side["runs"][2]["timing"] = {"verdict": "invalid"}  # run 3, by the sidecar
+    assert [r["verdict"] for r in side["runs"]] == ["ok"] * 6  # as the runner wrote them
+    side["runs"][2]["verdict"] = "invalid"  # run 3, by the sidecar
     side["runs"][5]["excluded"] = True  # run 6, repeated by the experimenter
     (ses / "session.yaml").write_text(yaml.safe_dump(side, sort_keys=False))
     _set_footer_verdict(files[3], "invalid")  # run 4, by its footer
-    _set_footer_verdict(files[4], "valid")
+    _set_footer_verdict(files[4], "degraded")  # run 5: degraded still counts
     assert read_run(files[3]).complete and read_run(files[3]).footer["timing"]["verdict"] \
         == "invalid"
     runs = load_study(one_subject)
@@ -99,8 +100,8 @@ def test_runs_with_an_invalid_timing_verdict_are_left_out_and_listed(one_subject
                     names[5]: "excluded by the experimenter (repeated)"}
     assert [f["name"] for f in res["fits"]] == [names[1], names[4]]
     assert res["subjects"]["S01"]["left_out"] == [names[2], names[3], names[5]]
-    assert [r["verdict"] for r in res["runs"]] == [None, None, "invalid", "invalid", "valid",
-                                                   None]
+    assert [r["verdict"] for r in res["runs"]] == ["ok", "ok", "invalid", "invalid",
+                                                   "degraded", "ok"]
     # the best max|e_y| never comes from a left-out run
     ok = [1, 4, 0]
     best = min(np.max(np.abs(read_run(files[i]).channels["e_y"][500:])) for i in ok)
@@ -111,7 +112,7 @@ def test_runs_with_an_invalid_timing_verdict_are_left_out_and_listed(one_subject
                  "--max-order", "5"]) == 0
     with (out / "runs.csv").open() as fh:
         rows = list(csv.DictReader(fh))
-    assert [r["verdict"] for r in rows] == ["", "", "invalid", "invalid", "valid", ""]
+    assert [r["verdict"] for r in rows] == ["ok", "ok", "invalid", "invalid", "degraded", "ok"]
     assert [r["measurement"] for r in rows] == ["False", "True", "False", "False", "True",
                                                 "False"]
     assert rows[5]["left_out"] == "excluded by the experimenter (repeated)"
