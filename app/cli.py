@@ -22,6 +22,7 @@ COMMANDS = (
     "summary",
     "identify",
     "analyze",
+    "simulate-study",
     "reproduce",
     "calibrate",
     "bridge",
