@@ -19,6 +19,7 @@ REGISTRY: dict[str, str] = {
     "identify": "app.commands.bench_identify",
     "render": "app.commands.bench_render",
     "lsl": "app.commands.bench_lsl",
+    "study": "app.commands.bench_study",
 }
 
 
