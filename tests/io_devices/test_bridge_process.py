@@ -333,7 +333,8 @@ def test_junk_never_moves_the_platform_and_udp_carries_the_pose(tmp_path: Path) 
     assert phase1 and all(r["state"] == "PARKED" for r in phase1)
     for axis in ("roll", "lateral"):
         mags = [abs(r[axis]) for r in phase1]
-        assert mags[0] <= 0.0005 and all(b <= a for a, b in zip(mags, mags[1:])), axis
+        # (settling, the pose may cross neutral by a rounding error: 1e-12 m or rad)
+        assert mags[0] <= 0.0005 and all(b <= a + 1e-12 for a, b in zip(mags, mags[1:])), axis
     # from the valid stream on, the pose only ever lies between neutral and its command
     later = ticks[marks["valid_stream"]:]
     assert all(-1e-9 <= r["roll"] <= 0.1 + 1e-9 for r in later)
