@@ -116,10 +116,12 @@ def draw_segments_impl(px, w, x0, y0, x1, y1, color):
             n = 1
         stx, sty = (ex - sx) / n, (ey - sy) / n
         for i in range(n + 1):
-            xi = int(math.floor(sx + i * stx))
-            yi = int(math.floor(sy + i * sty))
-            if 0 <= xi < w and 0 <= yi < h:
-                px[yi, xi] = color
+            # the cut segment lies in [0, w] x [0, h]: a point on the far edge (x = w or
+            # y = h, or a rounding error past it) belongs to the last pixel, so a segment that
+            # only grazes a corner still paints the pixel it crosses
+            xi = min(max(int(math.floor(sx + i * stx)), 0), w - 1)
+            yi = min(max(int(math.floor(sy + i * sty)), 0), h - 1)
+            px[yi, xi] = color
 
 
 def draw_segments(px: np.ndarray, width: int, a: np.ndarray, b: np.ndarray, color: int) -> None:

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from scenes.raster import draw_segments, fill_strips
@@ -105,6 +105,7 @@ def test_a_segment_partly_outside_is_cut_at_the_window():
 
 
 @settings(max_examples=80, deadline=None)
+@example(ax=0.0, ay=41.0, bx=57.0, by=25.0)  # grazes the bottom-right corner (found by CI)
 @given(
     ax=st.floats(-40, 80),
     ay=st.floats(-40, 70),
