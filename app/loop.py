@@ -110,8 +110,11 @@ def run(
     meta: dict | None = None,
     plant: Plant | None = None,
     late_threshold_s: float = 0.002,
+    judge: Any = None,
 ) -> Outcome:
-    """Fly one run to its end (or abort) and return its outcome; sinks are always closed."""
+    """Fly one run to its end (or abort) and return its outcome; sinks are always closed.
+    ``judge(timing, ticks) -> dict`` adds to the timing record (the verdict) before the
+    sinks close, so the recorder's footer holds it."""
     timeline = Timeline.from_config(config, duration_s)
     plant = plant or Plant.from_config(config)
     score = ScoreKeeper()
@@ -122,6 +125,8 @@ def run(
     source.reset(seed)
     chans = ch.BASE_CHANNELS + tuple(c for c in source.channels if c not in ch.BASE_CHANNELS)
     info = RunInfo(config, timeline, seed, source.describe(), chans, dict(meta or {}), clock)
+    posted: list[tuple[str, dict]] = []
+    info.post = lambda name, data=None: posted.append((name, dict(data or {})))
     started: list[Sink] = []
     try:
         for s in all_sinks:
@@ -171,6 +176,11 @@ def run(
                 for name, data in ev:
                     for s in all_sinks:
                         s.on_event(k, name, data)
+            if posted:  # events the sinks reported since the last tick
+                for name, data in posted:
+                    for s in all_sinks:
+                        s.on_event(k, name, data)
+                posted.clear()
             kernel(k, cur, nxt, read(cur), params, rows)
             for f in on_frame:
                 f(k, cur)
@@ -203,6 +213,12 @@ def run(
         try:
             timing.update(s.stats())
         except BaseException as exc:  # noqa: BLE001 - the closes below must still happen
+            if pending is None:
+                pending = exc
+    if judge is not None:  # the timing verdict, before the recorder writes its footer
+        try:
+            timing.update(judge(timing, done))
+        except Exception as exc:  # noqa: BLE001 - the closes below must still happen
             if pending is None:
                 pending = exc
     outcome = Outcome(done, complete, reason, score.metrics(), timing, dict(info.source))

@@ -25,6 +25,7 @@ from typing import Any
 from app.clock import SimClock, WallClock, timing_line
 from app.loop import Outcome, Sink, Source, run
 from sessions.config import Config
+from sessions.quality import judge
 
 #: Endings of a watched replay that are not failures.
 CLEAN_REPLAY_ENDINGS = ("completed", "stopped by operator", "end of recording")
@@ -213,13 +214,15 @@ def fly(spec: RunSpec, rig: Rig | None = None, *, source: Source | None = None,
         if source is None:
             source = make_source(spec)
         rig = rig or Rig()
+        publisher = None
         if spec.motion is not None:  # the rig's persistent stream, else one for this run
             if rig.motion is not None:
-                made.append(rig.motion)
+                publisher = rig.motion
             else:
                 from io_devices.motion import MotionPublisher
 
-                made.append(MotionPublisher(spec.motion or None, spec.config))
+                publisher = MotionPublisher(spec.motion or None, spec.config)
+            made.append(publisher)
         if spec.lsl:  # the rig's outlets (a session's), else this run's own
             from io_devices.lsl import LslSink, LslStreams
 
@@ -261,9 +264,19 @@ def fly(spec: RunSpec, rig: Rig | None = None, *, source: Source | None = None,
             w.close()
         raise
     try:
+        if publisher is not None:  # the platform at the run's start pose before tick 0
+            try:
+                publisher.prepare(spec.config, spec.config.motion.ready_timeout_s)
+            except BaseException:
+                if publisher is not rig.motion:
+                    publisher.shutdown()
+                source.close()
+                raise
         outcome = run(
             spec.config, clock or make_clock(spec), source, [*made, *sinks], seed=_seed(spec),
             duration_s=spec.run_duration_s, meta=_meta(spec),
+            judge=lambda timing, ticks: judge(timing, spec.config.quality, ticks=ticks,
+                                              motion=spec.motion is not None),
         )
     finally:
         for w in own:
@@ -302,9 +315,11 @@ def _display_sink(spec: RunSpec, window, scene):
 
 
 def watch_config(data, local: Config) -> Config:
-    """A recording's configuration with this lab's ``display`` and ``motion`` sections: the
-    physics are the recorded ones, the window and the bridge belong to where it is watched."""
-    return dataclasses.replace(data.config, display=local.display, motion=local.motion)
+    """A recording's configuration with this lab's ``display``, ``motion`` and ``bridge``
+    sections: the physics are the recorded ones, the window and the bridge belong to where it
+    is watched."""
+    return dataclasses.replace(data.config, display=local.display, motion=local.motion,
+                               bridge=local.bridge)
 
 
 # ----------------------------------------------------------------------------- verify
@@ -394,6 +409,8 @@ def summary(spec: RunSpec, outcome: Outcome) -> dict:
         "measurement_window_s": [cfg.timing.measurement_start_s, spec.run_duration_s],
         "record": spec.record,
     })
+    out["verdict"] = outcome.timing.get("verdict")
+    out["verdict_reasons"] = outcome.timing.get("verdict_reasons", [])
     if spec.realtime:
         out["timing"] = outcome.timing
     if spec.motion is not None:
@@ -430,6 +447,9 @@ def print_summary(spec: RunSpec, outcome: Outcome, result: dict, *, as_json: boo
               f"(intensity {cfg.remnant.intensity:g} rad^2 s)", file=out)
     if spec.realtime:
         print("  " + timing_line(outcome.timing), file=out)
+        v = outcome.timing.get("verdict")
+        print(f"  timing verdict: {v}" + (f" ({'; '.join(outcome.timing['verdict_reasons'])})"
+                                          if v != "ok" else ""), file=out)
     if spec.record:
         print(f"  recorded to {spec.record}", file=out)
     if spec.motion is not None:

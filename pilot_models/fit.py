@@ -55,6 +55,7 @@ that of the whole loop simulated from f_t and f_dphi alone.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -109,6 +110,54 @@ MAX_AT_STOP = 0.05
 
 class FitError(UsageError):
     """A run that cannot be fitted (too short, stick at its stop, ...): one line."""
+
+
+@contextlib.contextmanager
+def one_blas_thread():
+    """OpenBLAS held to one thread while a fit runs (restored after): its matrices are
+    small and tall (5500 x 9), a second thread only fights for the core (an SVD took 25 ms
+    instead of 1 here). scipy's OpenBLAS is loaded first (a limit holds only the libraries
+    loaded when it is set; the fits import scipy lazily). Through threadpoolctl when it is
+    installed, else through the libraries' own ``*_set_num_threads`` (Linux) - the way
+    ``sessions.report.one_blas_thread`` does it on main, which this layer cannot import."""
+    import scipy.linalg  # noqa: F401
+    import scipy.optimize  # noqa: F401
+
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:
+        threadpool_limits = None
+    if threadpool_limits is not None:
+        with threadpool_limits(limits=1, user_api="blas"):
+            yield
+        return
+    import ctypes
+
+    held = []
+    try:
+        with open("/proc/self/maps", encoding="utf-8", errors="replace") as fh:
+            libs = sorted({ln.split()[-1] for ln in fh if "openblas" in ln.lower()
+                           and ln.split()[-1].startswith("/")})
+    except OSError:
+        libs = []
+    for path in libs:
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        for pre, suf in (("scipy_openblas", "64_"), ("scipy_openblas", ""),
+                         ("openblas", "64_"), ("openblas", "")):
+            get = getattr(lib, f"{pre}_get_num_threads{suf}", None)
+            put = getattr(lib, f"{pre}_set_num_threads{suf}", None)
+            if get is not None and put is not None:
+                held.append((put, int(get())))
+                put(1)
+                break
+    try:
+        yield
+    finally:
+        for put, n in held:
+            put(n)
 
 
 # ----------------------------------------------------------------------------- data
@@ -664,12 +713,8 @@ def fit(runs: FitRun | Sequence[FitRun], method: str = DEFAULT_METHOD,
     (default: from ``scan_delays``, with the config's pair as a further start);
     ``search=False`` keeps the start pair. ``backend="python", plain=True`` is the same
     fit over the plain-Python simulations with scipy's own differences (``bench_fit``)."""
-    import scipy.optimize  # noqa: F401 - loads scipy's BLAS before it is limited
-    from threadpoolctl import threadpool_limits
-
-    # BLAS threads on these small, tall matrices only fight (25 ms an SVD instead of 1);
-    # the limit applies to the libraries loaded when it is set
-    with threadpool_limits(1, user_api="blas"):
+    # BLAS threads on these small, tall matrices only fight (25 ms an SVD instead of 1)
+    with one_blas_thread():
         return _fit(runs, method, fixed, start, delays, backend, search, plain)
 
 
@@ -896,9 +941,6 @@ def arx_comparison(result: FitResult, runs: Sequence[FitRun], na: int = 4, nb: i
     """The fitted model's Y_ft+ey (Eq. 19) against the ARX estimate (the complex mean of
     the runs' (B_ft + B_ey)/A at the best stable common delay nk_ft = nk_ey of 0..40), on a
     frequency grid, and the largest mismatch over ``BAND`` (dB, deg)."""
-    import scipy.linalg  # noqa: F401 - loads scipy's BLAS before it is limited
-    from threadpoolctl import threadpool_limits
-
     from pilot_models import theory as th
     from pilot_models.arx import NK_MAX, ArxData
 
@@ -906,7 +948,7 @@ def arx_comparison(result: FitResult, runs: Sequence[FitRun], na: int = 4, nb: i
     frf = []
     arx = []
     for r in runs:
-        with threadpool_limits(1, user_api="blas"):
+        with one_blas_thread():
             d = ArxData(r.u, r.frames[:, ch.F_T], r.frames[:, ch.E_Y], start=r.start,
                         na_max=na, lags_ft=(0, NK_MAX + nb - 1), lags_ey=(0, NK_MAX + nb - 1),
                         dt=r.dt)
@@ -996,8 +1038,6 @@ def bench_fit(cfg: PilotConfig, model: str = "RLFF", seed: int = 0,
     timings and the ratios."""
     import statistics
 
-    import scipy.optimize  # noqa: F401 - loads scipy's BLAS before it is limited
-    from threadpoolctl import threadpool_limits
 
     run = model_runs(cfg, model, [seed], duration_s)[0]
     fit(run)  # warm-up: the compiled code loaded
@@ -1009,7 +1049,7 @@ def bench_fit(cfg: PilotConfig, model: str = "RLFF", seed: int = 0,
         times.append(time.perf_counter() - t0)
     assert res is not None
     ny, nphi = res.delays_ticks["tau_e_y_s"], res.delays_ticks["tau_e_phi_s"]
-    with threadpool_limits(1, user_api="blas"):
+    with one_blas_thread():
         pre = Problem([run], "open", {})
         x_open = _solve(pre, pre.start_vector(run.defaults), ny, nphi, loose=True).x
         x0 = np.concatenate([x_open, [run.defaults[k] for k in NOISE]])

@@ -92,6 +92,7 @@ class Protocol:
     conditions: tuple[Condition, ...] = (Condition(),)
     training: Training = field(default_factory=Training)
     measurement: Measurement = field(default_factory=Measurement)
+    repeat_invalid: bool = False  # a run whose timing verdict is invalid does not count
 
     def condition(self, name: str) -> Condition:
         for c in self.conditions:
@@ -214,7 +215,11 @@ class PlateauStatus:
 
 
 class SessionRunner:
-    """Decides the next run of a subject's session and records each outcome."""
+    """Decides the next run of a subject's session and records each outcome.
+
+    A run's seed is ``seed_base + session * 1000 + run``; ``seed_base`` is 0 for a lab
+    session and, for a simulated study's subject (``lrsim simulate-study``), that subject's
+    own, kept in ``session.yaml`` so that a resumed session goes on with the same seeds."""
 
     def __init__(
         self,
@@ -225,6 +230,7 @@ class SessionRunner:
         protocol_file: str | None = None,
         session: int | None = None,
         config: Config | None = None,
+        seed_base: int | None = None,
     ) -> None:
         self.subject = check_subject(subject)
         self.data_dir = Path(data_dir)
@@ -247,6 +253,12 @@ class SessionRunner:
                     "resume it without --protocol or start a new session"
                 )
             self.protocol = stored
+            stored_base = self.seed_base
+            if seed_base is not None and seed_base != stored_base:
+                raise UsageError(
+                    f"{self.sidecar}: this session's run seeds start at {stored_base}, not "
+                    f"{seed_base}; resume it with the same seed or start a new session"
+                )
         else:
             self.protocol = protocol or Protocol()
             self.state = {
@@ -262,8 +274,15 @@ class SessionRunner:
                 "plateau": None,
                 "runs": [],
             }
+            if seed_base:  # a simulated study's subject: its own seeds (lab sessions: none)
+                self.state["seed_base"] = int(seed_base)
         self.recovered = self._recover()
         self._save()
+
+    @property
+    def seed_base(self) -> int:
+        v = self.state.get("seed_base", 0)
+        return v if isinstance(v, int) and not isinstance(v, bool) else 0
 
     # ------------------------------------------------------------------ files
     def _pick_session(self, subj_dir: Path) -> int:
@@ -335,15 +354,20 @@ class SessionRunner:
             "ended": d.footer.get("ended") if d.footer else None,
             "complete": d.complete, "reason": reason, "ticks": d.n_ticks,
             "rms_ey_m": _num(m["rms_ey_m"]), "max_ey_m": _num(m["max_ey_m"]),
+            "verdict": ((d.footer or {}).get("timing") or {}).get("verdict"),
             "recovered": True,
         }
 
     # ------------------------------------------------------------------ decisions
     def counted(self, kind: str) -> list[dict]:
         """The complete, not excluded runs of a kind (training or measurement): the runs
-        that count towards the plateau and the measurement total."""
+        that count towards the plateau and the measurement total (with the protocol's
+        ``repeat_invalid``, a run whose timing verdict is invalid does not count: the same
+        kind of run comes again)."""
+        repeat_invalid = self.protocol.repeat_invalid
         return [r for r in self.state["runs"] if r.get("kind") == kind and r.get("complete")
-                and not r.get("excluded")]
+                and not r.get("excluded")
+                and not (repeat_invalid and r.get("verdict") == "invalid")]
 
     def plateau(self) -> PlateauStatus:
         tr = self.protocol.training
@@ -405,7 +429,8 @@ class SessionRunner:
         })
         meta = {"subject": self.subject, "session": self.session, "run": number,
                 "kind": kind, "condition": cond.name, "protocol": self.protocol.name}
-        return RunPlan(number, kind, cond, cfg, seed=self.session * 1000 + number,
+        seed = self.seed_base + self.session * 1000 + number
+        return RunPlan(number, kind, cond, cfg, seed=seed,
                        path=self.run_path(number), meta=meta, plateau_pending=pending)
 
     # ------------------------------------------------------------------ outcomes & actions
@@ -425,6 +450,7 @@ class SessionRunner:
                 "ticks": int(outcome.ticks),
                 "rms_ey_m": _num(outcome.metrics.get("rms_ey_m")),
                 "max_ey_m": _num(outcome.metrics.get("max_ey_m")),
+                "verdict": outcome.timing.get("verdict"),
             }
             if plan.path.exists():
                 try:

@@ -160,3 +160,13 @@ def test_the_lsl_sink_conforms(cfg):
     check_sink(sink, cfg)
     assert sink.pushed == 120
 
+
+
+def test_bench_lsl_reports_both_costs(capsys):
+    from app.cli import main
+
+    assert main(["bench", "lsl", "--ticks", "400", "--repeats", "1", "--json"]) == 0
+    res = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert res["target_us"] == 20.0
+    for k in ("sink_us_per_tick", "push_sample_us_per_tick", "push_sample_over_sink"):
+        assert np.isfinite(res[k]) and res[k] > 0

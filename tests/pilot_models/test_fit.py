@@ -248,3 +248,26 @@ def test_compare_methods_tiny(cfg):
     assert row["closed"]["converged"] in (1, 2)
     for m in ("pem", "closed"):
         assert set(row[m]["bias"]) == set(F.NAMES) == set(row[m]["spread"])
+
+
+@pytest.mark.parametrize("with_threadpoolctl", [True, False])
+def test_one_blas_thread_holds_every_openblas(monkeypatch, with_threadpoolctl):
+    """Inside the fit's BLAS hold every OpenBLAS copy (numpy's and scipy's) runs one
+    thread, through threadpoolctl or, without it, the libraries' own setters; after it,
+    the counts are back."""
+    import sys
+
+    threadpoolctl = pytest.importorskip("threadpoolctl")
+    import scipy.linalg  # noqa: F401 - scipy's copy loaded, so that it is listed
+
+    def counts():
+        return [i["num_threads"] for i in threadpoolctl.threadpool_info()
+                if i.get("internal_api") == "openblas"]
+
+    before = counts()
+    if not with_threadpoolctl:
+        monkeypatch.setitem(sys.modules, "threadpoolctl", None)
+    with F.one_blas_thread():
+        inside = counts()
+    assert inside and all(n == 1 for n in inside)
+    assert counts() == before
