@@ -20,6 +20,7 @@ REGISTRY: dict[str, str] = {
     "render": "app.commands.bench_render",
     "lsl": "app.commands.bench_lsl",
     "study": "app.commands.bench_study",
+    "fit": "app.commands.bench_fit",
 }
 
 
