@@ -48,7 +48,6 @@ condition at a time; with one, the keys sit at the top of the result as they alw
 from __future__ import annotations
 
 import base64
-import contextlib
 import csv
 import html
 import io
@@ -62,6 +61,7 @@ from typing import Any
 
 import numpy as np
 
+from pilot_models.blas import one_blas_thread
 from plant.errors import UsageError
 from plant.measures import window_measures
 from sessions.config import Config
@@ -457,53 +457,6 @@ def _input_of(r: RunSignals) -> str:
     if src == "model":
         return f"model {info.get('pilot')}"
     return src if isinstance(src, str) else ""
-
-
-@contextlib.contextmanager
-def one_blas_thread():
-    """OpenBLAS held to one thread while the analysis runs (restored after). Its matrices
-    are small (a run's regressor is 5500 x 90): a second thread gains nothing, and on a
-    machine whose cores are busy OpenBLAS's spinning threads made one QR 60x slower (0.73 s
-    instead of 0.012 s). Through threadpoolctl when it is installed, else through the
-    libraries' own ``*_set_num_threads`` (Linux: the OpenBLAS copies numpy and scipy load;
-    scipy's is loaded first, since the fits import scipy.linalg only when they run)."""
-    import scipy.linalg  # noqa: F401 - load scipy's OpenBLAS (the fits use it) to hold it too
-
-    try:
-        from threadpoolctl import threadpool_limits
-    except ImportError:
-        threadpool_limits = None
-    if threadpool_limits is not None:
-        with threadpool_limits(limits=1, user_api="blas"):
-            yield
-        return
-    import ctypes
-
-    held = []
-    try:
-        with open("/proc/self/maps", encoding="utf-8", errors="replace") as fh:
-            libs = sorted({ln.split()[-1] for ln in fh if "openblas" in ln.lower()
-                           and ln.split()[-1].startswith("/")})
-    except OSError:
-        libs = []
-    for path in libs:
-        try:
-            lib = ctypes.CDLL(path)
-        except OSError:
-            continue
-        for pre, suf in (("scipy_openblas", "64_"), ("scipy_openblas", ""),
-                         ("openblas", "64_"), ("openblas", "")):
-            get = getattr(lib, f"{pre}_get_num_threads{suf}", None)
-            put = getattr(lib, f"{pre}_set_num_threads{suf}", None)
-            if get is not None and put is not None:
-                held.append((put, int(get())))
-                put(1)
-                break
-    try:
-        yield
-    finally:
-        for put, n in held:
-            put(n)
 
 
 def analyze_runs(
