@@ -97,8 +97,9 @@ DELAY_MAX_S = {"tau_e_y_s": 0.4, "tau_e_phi_s": 0.6}
 #: energy: two delay pairs differ by 1e-4 of it or less, so a looser ftol ranks pairs by
 #: how far their fits got, not by how well they fit.
 LOOSE_TOL = (1e-9, 1e-6)
-#: The delay search's pattern search stops after this many moves.
-MAX_MOVES = 12
+#: The delay search's pattern search stops after this many moves (12 made FB runs a third
+#: slower, to the same pooled estimates).
+MAX_MOVES = 8
 _STEPS = ((-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1))
 #: The start's feedforward gains (``FitRun.from_frames``).
 START_FEEDFORWARD = 0.5
