@@ -37,18 +37,10 @@ WORKERS = 2
 def load_fit_run(path: str | Path) -> FitRun:
     """A run file as a ``FitRun``: its frames, window and the config of its header. Any
     problem (not a run file, channels missing) -> UsageError naming the file."""
-    from sessions.runfile import read_run
+    from sessions.runfile import read_run_file
 
     p = Path(path)
-    if not p.is_file():
-        raise UsageError(f"{p}: no such run file")
-    try:
-        run = read_run(p)
-    except UsageError:
-        raise
-    except Exception as exc:  # noqa: BLE001 - any reader failure is "not a run file"
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise UsageError(f"{p}: not a readable run file: {msg}") from None
+    run = read_run_file(p)
     missing = [c for c in NEEDED if c not in run.channels]
     if missing:
         raise UsageError(f"{p}: the run file has no {', '.join(missing)} channel")

@@ -148,18 +148,10 @@ def _verdict_of(timing: Any) -> str | None:
 def load_run(path: str | Path) -> RunSignals:
     """A run file as ``RunSignals`` via the sessions reader (torn files give what they
     hold, ``complete`` false); any problem -> UsageError naming the file."""
-    p = Path(path)
-    if not p.is_file():
-        raise UsageError(f"{p}: no such run file")
-    from sessions.runfile import read_run
+    from sessions.runfile import read_run_file
 
-    try:
-        run = read_run(p)
-    except UsageError:
-        raise
-    except Exception as exc:  # keep any reader failure to one line
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise UsageError(f"{p}: not a readable run file: {msg}") from None
+    p = Path(path)
+    run = read_run_file(p)
     chans = getattr(run, "channels", None) or {}
     missing = [c for c in REQUIRED if c not in chans]
     if missing:

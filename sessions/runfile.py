@@ -470,3 +470,18 @@ def read_run(path: str | Path) -> RunData:
         path=str(p), header=header, channels=channels, events=events, footer=footer,
         complete=complete, notes=notes, damaged=damaged, blocks=len(pieces), bad_ticks=bad,
     )
+
+
+def read_run_file(path) -> RunData:
+    """``read_run`` for a command's input: a missing path and any reader failure are one
+    ``UsageError`` line naming the file (the analysis and the fit read runs this way)."""
+    p = Path(path)
+    if not p.is_file():
+        raise UsageError(f"{p}: no such run file")
+    try:
+        return read_run(p)
+    except UsageError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - any reader failure is "not a run file"
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise UsageError(f"{p}: not a readable run file: {msg}") from None
