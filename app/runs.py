@@ -266,6 +266,10 @@ def fly(spec: RunSpec, rig: Rig | None = None, *, source: Source | None = None,
     try:
         if publisher is not None:  # the platform at the run's start pose before tick 0
             try:
+                # the compiled kernels first: loading them holds the GIL for seconds on a
+                # busy machine, and the start pose's stream (a thread) must not fall silent
+                # for the bridge's stale gap once the platform is there
+                _warm(spec.config, source)
                 publisher.prepare(spec.config, spec.config.motion.ready_timeout_s)
             except BaseException:
                 if publisher is not rig.motion:
@@ -286,6 +290,18 @@ def fly(spec: RunSpec, rig: Rig | None = None, *, source: Source | None = None,
     shown = getattr(display, "sink", display)
     outcome.timing["screenshots"] = list(shown.saved) if shown is not None else []
     return outcome
+
+
+def _warm(config: Config, source: Source) -> None:
+    """The loop's warm-up (app/loop.py ``warm_up``) ahead of the run; the loop's own then
+    finds every kernel loaded."""
+    import numpy as np
+
+    from app.loop import warm_up
+    from plant import channels as ch
+    from plant.helicopter import Plant
+
+    warm_up(Plant.from_config(config), source, np.zeros((4, ch.N_CHANNELS)))
 
 
 def wait_for_lsl(streams, seconds: float) -> bool:

@@ -291,7 +291,8 @@ class BridgeProcess:
         stdin_ok = sys.stdin is not None and sys.stdin.isatty()
         said_stop = False
         k = 0
-        t0 = self._t0 = time.monotonic()
+        t0 = self._t0 = self._t_start = time.monotonic()
+        self._share_clock(t0)
         feedback = None
         while True:
             deadline = t0 + k * dt
@@ -304,6 +305,7 @@ class BridgeProcess:
                 # limits per tick; a stall only slows the motion down)
                 self.overruns += 1
                 t0 = self._t0 = now - k * dt
+                self._share_clock(t0)
             t = k * dt
             self.k = k
             # socket trouble is reported and survived: the platform must keep getting
@@ -354,6 +356,13 @@ class BridgeProcess:
             self.say(f"t={k * dt:.3f} stop requested: fading to neutral, then exiting")
         self.say(f"t={k * dt:.3f} parked; exiting ({core.state})")
         return 1 if core.state == "FAULT" else 0
+
+    def _share_clock(self, t0: float) -> None:
+        """Tell the core where bridge time 0 is on CLOCK_MONOTONIC, so it ages each cue by its
+        stamp; only with the age check on (``max_age_ms`` > 0: simulator on this host, one
+        clock). Off, another host's stamps mean nothing here: the cue ages from its arrival."""
+        if self.b.max_age_ms > 0:
+            self.core.stamp_origin_ns = int(round(t0 * 1e9))
 
     # --- the last resort: written apart from the loop, the core and the log writer
     def _last_resort(self, exc: Exception) -> int:
@@ -606,6 +615,10 @@ class BridgeProcess:
             "msg_lateral": out.msg_lateral,
             "msg_t": out.msg_t,
             "seq": out.seq,
+            "msg_age_ms": None if out.msg_age is None else round(out.msg_age * 1e3, 4),
+            # the tick's instant on CLOCK_MONOTONIC since the start: t, plus what the
+            # resynchronisations after overruns shifted the grid by
+            "clock": round(out.t + (self._t0 - self._t_start), 6),
             **self._counters(),
         }
         if feedback is not None:

@@ -278,6 +278,9 @@ class TickOut:
     msg_t: float | None
     seq: int | None
     changed: str | None = None  # "OLD->NEW: reason" when the state changed this tick
+    #: how old the cue the command is built from is at this tick (s): from the message's
+    #: stamp when the clocks are shared (``stamp_origin_ns``), else since its arrival
+    msg_age: float | None = None
 
 
 @dataclass
@@ -346,6 +349,11 @@ class BridgeCore:
     fault_reason: str = ""
     reason: str = "start"
     measured: dict[str, float] | None = None
+    #: CLOCK_MONOTONIC ns at bridge time 0, when the simulator shares the bridge's clock (one
+    #: host): the cue is then extrapolated by its real age, now - stamp_ns, which includes the
+    #: transport and the phase of the bridge's tick against the simulator's; None (another
+    #: host, or a test without stamps): by the time since its arrival
+    stamp_origin_ns: int | None = None
     _rejects: deque = field(default_factory=deque)
 
     # --- operator and process events
@@ -453,8 +461,12 @@ class BridgeCore:
         engaged = self.state in (ENGAGING, TRACKING)
         m = self.last_run
         held = False
+        age = None
+        if m is not None:
+            age = (t - (m.stamp_ns - self.stamp_origin_ns) * 1e-9
+                   if self.stamp_origin_ns is not None else t - self.last_run_t)
         if engaged and m is not None:
-            since = max(t - self.last_run_t, 0.0)
+            since = max(age, 0.0)
             ahead = min(since, s.extrapolate_s)
             # beyond the horizon the command holds that pose, at rest: a target that kept its
             # rate (or acceleration) while its pose stood still would drag the platform past it
@@ -483,10 +495,15 @@ class BridgeCore:
                 gv = ga = 0.0
             cmd[name] = g
             cmd_v[name] = gv
+            # the step moves the axis from where it was a tick ago to now: the limiter
+            # compares that start with the command's pose at the same instant (t - dt), so
+            # it lands on the command at t instead of a tick ahead of it
+            g0 = _clamp(g - (gv - 0.5 * ga * s.dt) * s.dt, -lim.position, lim.position)
+            gv0 = _clamp(gv - ga * s.dt, -lim.velocity, lim.velocity)
             ax = self.axes[name]
             a0 = ax.a
             ax.p, ax.v, ax.a = limit_step(
-                ax.p, ax.v, g, gv, lim, frac * lim.velocity, s.dt, a0, ga
+                ax.p, ax.v, g0, gv0, lim, frac * lim.velocity, s.dt, a0, ga
             )
             ax.j = (ax.a - a0) / s.dt
 
@@ -519,6 +536,7 @@ class BridgeCore:
             msg_t=m.t if m else None,
             seq=m.seq if m else None,
             changed=self._changed,
+            msg_age=age,
         )
 
     def _monitor(self, feedback: dict[str, float] | None) -> str:

@@ -208,6 +208,8 @@ class MotionPublisher(SinkBase):
         self.ready_s: float | None = None
         self._ready_stop = threading.Event()
         self._ready_thread: threading.Thread | None = None
+        self._ready_on = False
+        self._send_lock = threading.Lock()
         self._info: RunInfo | None = None
         self.platform_changes: list[list] = []
         self.left_tracking = False
@@ -245,24 +247,37 @@ class MotionPublisher(SinkBase):
 
     def _start_ready(self) -> None:
         """Stream the start pose at 100 Hz from a thread (only between runs: the loop's own
-        messages never overlap it, ``start`` stops it before tick 0)."""
-        if self._ready_thread is not None and self._ready_thread.is_alive():
+        messages never overlap it, the run's first tick halts it)."""
+        if self._ready_on:
             return
+        if self._ready_thread is not None:  # halted at a run's tick 0: gone or going
+            self._ready_thread.join(2.0)
         self._ready_stop.clear()
+        self._ready_on = True
 
         def stream() -> None:
             while not self._ready_stop.wait(0.01):
-                self._last = dict(self.ready_pose)
-                self._t = 0.0
-                self._send("ready")
+                with self._send_lock:  # halted under the lock: no send after the run's first
+                    if self._ready_stop.is_set():
+                        return
+                    self._last = dict(self.ready_pose)
+                    self._t = 0.0
+                    self._send("ready")
 
         self._ready_thread = threading.Thread(target=stream, name="lrsim-motion-ready",
                                               daemon=True)
         self._ready_thread.start()
 
-    def _stop_ready(self) -> None:
-        if self._ready_thread is not None:
+    def _halt_ready(self) -> None:
+        """Stop the start pose's stream without waiting for its thread: after this it sends
+        nothing (it checks under the same lock), so the run's first tick can call it."""
+        with self._send_lock:
             self._ready_stop.set()
+        self._ready_on = False
+
+    def _stop_ready(self) -> None:
+        self._halt_ready()
+        if self._ready_thread is not None:
             self._ready_thread.join(2.0)
             self._ready_thread = None
 
@@ -272,7 +287,9 @@ class MotionPublisher(SinkBase):
         self.platform_changes = []
         self.left_tracking = False
         if self.ready_pose is not None:  # prepared: the platform tracks the start pose now
-            self._stop_ready()
+            # the start pose keeps streaming until tick 0 (``on_frame``): the other sinks'
+            # starts (a window's fonts, a recorder's header) must not leave the bridge a
+            # silence longer than its stale gap, which would fade the platform at the start
             self.connected = self._subscribed
             if self.link is not None:
                 self.platform_changes.append([0, self.link.state, self.link.reason])
@@ -295,6 +312,8 @@ class MotionPublisher(SinkBase):
         return self._subscribed
 
     def on_frame(self, k: int, frame: np.ndarray) -> None:
+        if self._ready_on:  # the run's first tick: the start pose's stream ends here
+            self._halt_ready()
         self._last = cue(frame, self.cfg, self._rates)
         self._t = float(frame[ch.T])
         self._send("run")

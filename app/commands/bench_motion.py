@@ -6,6 +6,8 @@
 2. Per-tick cost of publishing: ``MotionPublisher.on_frame`` (cue + msgpack + NOBLOCK send)
    against a named alternative in the same run, the same cue sent as JSON over the same socket.
    Target <= 20 us a tick. Medians of batch medians.
+3. With ``--tracking S``: how closely a real bridge's pose followed the cue of a real-time run
+   (docs/MOTION.md "Tracking accuracy").
 """
 
 from __future__ import annotations
@@ -51,6 +53,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rate", type=float, default=500.0, help="latency send rate, Hz (500)")
     p.add_argument("--ticks", type=int, default=20000,
                    help="publish-cost ticks, shared by the repeats (20000)")
+    p.add_argument("--tracking", type=float, default=0.0, metavar="S",
+                   help="also fly an S-second `lrsim headless --realtime --motion` run to a "
+                        "real `lrsim bridge --platform sim` (default limits) and report how "
+                        "closely the pose followed the cue (0: skip; 15 is a good length)")
     add_config_arg(p)
 
 
@@ -63,6 +69,56 @@ def _free_port() -> int:
 def _pct(xs: list[float], q: float) -> float:
     s = sorted(xs)
     return s[min(len(s) - 1, int(round(q * (len(s) - 1))))]
+
+
+def measure_tracking(seconds: float) -> dict:
+    """Fly ``seconds`` of ``lrsim headless --realtime --motion`` (model pilot) to a real
+    ``lrsim bridge --platform sim`` with the default limits, both as processes, and read the
+    bridge's log: the pose against the cue at the same instant and against the newest
+    message (io_devices/bridge_log.py), and whether every such tick was TRACKING."""
+    import os
+    import signal
+    import tempfile
+    from pathlib import Path
+
+    from app.errors import UsageError
+    from io_devices.bridge_log import read_log, tracking
+
+    root = Path(__file__).resolve().parents[2]
+    env = {**os.environ, "PYTHONPATH": str(root)}
+    port, cport = _free_port(), _free_port()
+    ep, ctl = f"tcp://127.0.0.1:{port}", f"tcp://127.0.0.1:{cport}"
+    with tempfile.TemporaryDirectory(prefix="lrsim-bench-motion-") as d:
+        log = Path(d) / "bridge.jsonl"
+        lab = Path(d) / "lab.yaml"
+        lab.write_text(f"bridge: {{control: '{ctl}'}}\n")
+        bridge = subprocess.Popen(
+            [sys.executable, "-m", "app", "bridge", "--platform", "sim", "--endpoint", ep,
+             "--control", ctl, "--log", str(log)], cwd=root, env=env,
+            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        try:
+            time.sleep(1.0)
+            sim = subprocess.run(
+                [sys.executable, "-m", "app", "headless", "--realtime", "--duration",
+                 f"{seconds:g}", "--motion", ep, "--config", str(lab), "--json"],
+                cwd=root, env=env, capture_output=True, text=True, timeout=seconds + 90.0)
+            time.sleep(0.3)
+        finally:
+            bridge.send_signal(signal.SIGTERM)
+            try:
+                bridge.wait(30)
+            except subprocess.TimeoutExpired:
+                bridge.kill()
+                bridge.wait(5)
+        if sim.returncode != 0:
+            raise UsageError("bench motion --tracking: the headless run failed: "
+                             + (sim.stderr.strip().splitlines() or ["?"])[-1])
+        rep = tracking(read_log(log))
+    timing = json.loads(sim.stdout.strip().splitlines()[-1]).get("timing", {})
+    rep["sim_late_ticks"] = timing.get("late_ticks")
+    rep["sim_lateness_max_ms"] = timing.get("lateness_max_ms")
+    rep["seconds"] = seconds
+    return rep
 
 
 def measure_motion(args: argparse.Namespace) -> h.Report:
@@ -154,7 +210,27 @@ def measure_motion(args: argparse.Namespace) -> h.Report:
         [h.Column("us/tick", f=lambda s: s * 1e6, fmt=".1f")],
         ratios=[h.Ratio("json", "msgpack", "JSON vs msgpack", "json_over_msgpack", fmt=".2f")],
     )
-    return h.Report([table], [latency], res)
+    notes = [latency]
+    if args.tracking > 0:
+        if not 1.0 <= args.tracking <= 600.0:
+            raise UsageError(f"--tracking {args.tracking:g}: 1..600 s (or 0 to skip)")
+        tr = measure_tracking(args.tracking)
+        res["tracking"] = tr
+        r, y = tr["roll_mrad"], tr["lateral_mm"]
+        rm, ym = tr["roll_vs_message_mrad"], tr["lateral_vs_message_mm"]
+        notes += [
+            f"  tracking ({tr['seconds']:g} s run, {tr['ticks_compared']} bridge ticks, states "
+            f"{'/'.join(tr['states'])}; simulator {tr['sim_late_ticks']} late ticks, worst "
+            f"{tr['sim_lateness_max_ms']:.1f} ms): pose vs the cue at the same instant: roll "
+            f"p50 {r['p50']:.3f} / p99 {r['p99']:.3f} / max {r['max']:.3f} mrad, lateral "
+            f"p50 {y['p50']:.3f} / p99 {y['p99']:.3f} / max {y['max']:.3f} mm (bound 2 mrad, "
+            f"10 mm)",
+            f"  pose vs the newest message (includes the cue's motion over the message's age, "
+            f"p50 {tr['age_ms']['p50']:.1f} / max {tr['age_ms']['max']:.1f} ms): roll "
+            f"p50 {rm['p50']:.3f} / p99 {rm['p99']:.3f} / max {rm['max']:.3f} mrad, lateral "
+            f"p50 {ym['p50']:.3f} / p99 {ym['p99']:.3f} / max {ym['max']:.3f} mm",
+        ]
+    return h.Report([table], notes, res)
 
 
 BENCH = h.Bench("motion stream: loopback latency to another process, publish cost vs JSON",

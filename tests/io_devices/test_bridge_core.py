@@ -382,7 +382,9 @@ def test_jerk_limiter_keeps_every_limit_whatever_the_target_does(case, dt, piece
 def test_jerk_limited_in_every_state_and_tracking_is_the_cue(settings: CoreSettings) -> None:
     """The real cue (SPEC §10, from the batch kernel) at 100 Hz into the 200 Hz core: every
     step's |da|/dt within the jerk limit while PARKED, ENGAGING, TRACKING and FADING; once
-    settled the pose is 0.5 phi and 0.06 (y - D/2) of the simulator's next frame; the fade
+    settled the pose is 0.5 phi and 0.06 (y - D/2) at the same instant (on the ticks between
+    two messages, halfway between their frames; before, it was the next frame's, 5 ms
+    ahead of the cue); the fade
     after the stream stops ends at neutral."""
     from io_devices.motion import cue
     from pilot_models.batch import simulate
@@ -418,8 +420,8 @@ def test_jerk_limited_in_every_state_and_tracking_is_the_cue(settings: CoreSetti
     k_trk = states.index(TRACKING)
     settled = [k for k in range(k_trk + 200, 2 * n_msgs - 1) if k % 2 == 1]
     assert len(settled) > 1000 and all(states[k] == TRACKING for k in settled)
-    for k in settled:  # the pose after the step at t is the pose at t + dt (a frame time)
-        f = frames[(k + 1) // 2]
+    for k in settled:  # the pose sent at t is the cue at t, halfway between two frames
+        f = 0.5 * (frames[(k - 1) // 2] + frames[(k + 1) // 2])
         assert outs[k].roll == pytest.approx(0.5 * f[ch.PHI], abs=1e-3)
         assert outs[k].lateral == pytest.approx(0.06 * (f[ch.Y] - 60.96), abs=1e-5)
     assert states[-1] == PARKED
@@ -461,3 +463,38 @@ def test_a_stalled_stream_holds_its_last_pose_at_rest(settings: CoreSettings) ->
     over = 0.1**2 / (2 * a_b) + 0.1 * a_b / (2 * j_b)  # the braking curve's stop from 0.1 rad/s
     assert max(o.roll for o in outs) <= held + over
     assert outs[-1].roll == pytest.approx(held, abs=1e-4) and abs(outs[-1].roll_rate) < 1e-3
+
+
+@pytest.mark.parametrize("phase_ms", [0.2, 1.3, 2.6, 4.1, 4.9])
+def test_tracking_is_the_cue_at_the_same_instant_whatever_the_phase(
+        settings: CoreSettings, phase_ms: float) -> None:
+    """Messages stamped on the bridge's clock (``stamp_origin_ns``) arrive at any phase of its
+    200 Hz tick, 0.1 ms after their send: the command is the cue extrapolated by each
+    message's real age, and the step lands on it, so the pose is the cue at the tick's instant
+    within 0.1 mrad and 0.1 mm, at the cue's peak rates (roll 0.7 rad/s, lateral 1.07 m/s,
+    docs/MOTION.md "Limits"). Before: extrapolated from the arrival tick (lagging by the
+    arrival's phase) and landing a tick ahead: roll 0.16 to 3.4 mrad off, by the phase."""
+    core = BridgeCore(settings)
+    core.stamp_origin_ns = 0
+    dt = settings.dt
+
+    def cue(t: float) -> tuple[float, float, float, float, float]:
+        w1, w2 = 0.7 / 0.3, 1.07 / 3.66  # roll 0.3 sin(w1 t): 0.7 rad/s; lateral 1.07 m/s
+        return (0.3 * math.sin(w1 * t), 0.7 * math.cos(w1 * t), -3.66 * math.cos(w2 * t),
+                1.07 * math.sin(w2 * t), 1.07 * w2 * math.cos(w2 * t))
+
+    seq, sent = 0, phase_ms * 1e-3
+    err = []
+    for k in range(int(30.0 / dt)):
+        t = k * dt
+        res = []
+        while sent + 1e-4 <= t:  # arrived 0.1 ms after its send
+            r, rr, y, yv, ya = cue(sent)
+            res.append(Message(seq, sent, int(round(sent * 1e9)), r, y, rr, yv, ya, "run"))
+            seq, sent = seq + 1, sent + 0.01
+        out = core.step(t, res, None)
+        if t > 15.0:
+            assert out.state == TRACKING
+            r, _, y, _, _ = cue(t)
+            err.append((abs(out.roll - r), abs(out.lateral - y)))
+    assert max(e[0] for e in err) < 1e-4 and max(e[1] for e in err) < 1e-4

@@ -138,3 +138,68 @@ def test_a_persistent_stream_spans_runs_with_holds_between(cfg) -> None:
     run_ = ["hold"] + ["run"] * 20 + ["hold"]
     assert [m.mode for m in decoded] == run_ + run_ + ["hold", "end"]
     assert [m.seq for m in decoded] == list(range(len(decoded)))  # one stream: seq rises on
+
+
+class _SlowStart:
+    """A sink whose start takes 0.3 s (a window drawing its fonts, a recorder on a slow disk)."""
+
+    def start(self, info) -> None:
+        time.sleep(0.3)
+
+    def on_frame(self, k, frame) -> None:
+        pass
+
+    def on_block(self, k0, rows) -> None:
+        pass
+
+    def on_event(self, k, name, data) -> None:
+        pass
+
+    def stats(self) -> dict:
+        return {}
+
+    def close(self, outcome=None) -> None:
+        pass
+
+
+def test_the_start_pose_streams_until_tick_0_not_only_until_the_stream_starts(cfg) -> None:
+    """Prepared (the platform tracks the start pose), the ``ready`` stream goes on through the
+    other sinks' starts and stops at the run's first tick: the bridge never sees a silence
+    near its stale gap (100 ms) before the run, which would fade the platform at tick 0.
+    Before, ``start`` stopped it: a 0.3 s silence here (and ~3 s on a loaded machine while
+    the kernels loaded, which ``fly`` now does before ``prepare``)."""
+    from io_devices.motion import start_pose
+
+    port = free_port()
+    ctx = zmq.Context()
+    sub = ctx.socket(zmq.SUB)
+    sub.setsockopt(zmq.SUBSCRIBE, b"")
+    sub.setsockopt(zmq.LINGER, 0)
+    sub.bind(f"tcp://127.0.0.1:{port}")
+    msgs: list[Message] = []
+
+    def receive() -> None:
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline and not (msgs and msgs[-1].mode == "end"):
+            if sub.poll(5):
+                msgs.append(decode(sub.recv(), Envelope()))
+
+    th = threading.Thread(target=receive)
+    th.start()
+    try:
+        pub = MotionPublisher(f"tcp://127.0.0.1:{port}", cfg.replace(**{"motion.send_hwm": 1000}))
+        assert pub.wait_connected(5.0)
+        pub.ready_pose = start_pose(cfg)
+        pub._start_ready()
+        time.sleep(0.1)
+        run(cfg, SimClock(100.0), ModelPilot(cfg), [pub, _SlowStart()], seed=0,
+            duration_s=0.2)
+        th.join(20.0)
+    finally:
+        ctx.destroy(linger=0)
+    modes = [m.mode for m in msgs]
+    first = modes.index("run")
+    assert set(modes[:first]) == {"ready"} and first >= 30  # 0.1 s + the 0.3 s start
+    assert modes[first:] == ["run"] * 20 + ["end"]  # nothing after tick 0 but the run
+    stamps = [m.stamp_ns * 1e-9 for m in msgs[: first + 1]]
+    assert max(b - a for a, b in zip(stamps, stamps[1:])) < 0.05

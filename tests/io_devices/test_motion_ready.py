@@ -16,6 +16,7 @@ from pathlib import Path
 from motion_setup import BRIDGE_YAML, free_port
 
 from app.cli import main
+from io_devices.bridge_log import tracking
 
 ROOT = Path(__file__).resolve().parents[2]
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
@@ -59,6 +60,12 @@ def test_the_platform_tracks_from_the_first_tick_to_the_last(tmp_path, capsys):
     # and the ticks before the run held the start pose the run began from
     before = [r for r in ticks if r["msg_t"] == 0.0 and r["state"] == "TRACKING"]
     assert before and abs(before[-1]["lateral"] - (0.06 * (0.0 - 60.96))) < 0.002
+    # the pose sent on every one of those ticks is the cue at the same instant (from the
+    # messages around it, io_devices/bridge_log.py) within 2 mrad and 1 cm (issue 11)
+    lines = [json.loads(x) for x in log.read_text().splitlines() if x.strip()]
+    rep = tracking(lines)
+    assert rep["states"] == ["TRACKING"] and rep["ticks_compared"] > 500
+    assert rep["roll_mrad"]["max"] <= 2.0 and rep["lateral_mm"]["max"] <= 10.0, rep
 
 
 def test_no_bridge_answering_means_no_run(tmp_path, capsys):
