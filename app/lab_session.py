@@ -88,6 +88,21 @@ class Session:
                 continue
             return "abort" if ans == "quit" else ans
 
+    def platform(self) -> tuple[str, str]:
+        """The motion platform's state for the trigger screen and the console: the bridge's
+        state (PARKED, ENGAGING, TRACKING, FADING, FAULT) asked now on its control socket,
+        "no answer" when it does not answer within 0.25 s, "no motion" without --motion;
+        and the line that shows it."""
+        if self.rig.motion is None:
+            return "no motion", "no motion"
+        state, reason = self.rig.motion.platform_state(0.25)
+        if state is None:
+            return "no answer", (f"platform: no answer from the bridge on "
+                                 f"{self.cfg.bridge.control}")
+        if state == "FAULT":
+            return state, f"platform FAULT ({reason}): reset it at the bridge"
+        return state, f"platform {state}"
+
     # ------------------------------------------------------------------ progress
     def progress(self, kind: str) -> str:
         """Where the session stands, for the experimenter's line: the plateau rule while
@@ -195,6 +210,8 @@ class Session:
                 wait_for_lsl(self.rig.lsl, self.args.lsl_wait)
             self.rig.window = open_window(
                 self.cfg, f"lrsim sub-{r.subject} ses-{r.session:02d}")
+            if self.rig.motion is not None:
+                _preload()
             ended = self._loop(overlay)
         finally:
             self.rig.close()
@@ -247,12 +264,14 @@ class Session:
                 print("  training continues", flush=True)
             cond = plan.condition
             detail = f"condition {cond.name}" if len(r.protocol.conditions) > 1 else ""
+            state, line = self.platform()
             print(f"  run {plan.number} ({plan.kind}, {cond.name}, input {cond.input}): "
-                  "waiting for the trigger / space", flush=True)
+                  f"waiting for the trigger / space; {line}", flush=True)
             ans = self.ask(
                 "trigger",
-                lambda c, p=plan, d=detail: overlay.draw_trigger(c, p.number, p.kind, d),
-                trigger="start", info=info,
+                lambda c, p=plan, d=detail, ln=line: overlay.draw_trigger(
+                    c, p.number, p.kind, d, platform=ln),
+                trigger="start", info={**info, "platform": state},
             )
             if ans == "abort":
                 r.abort_session()
@@ -301,6 +320,20 @@ class Session:
                 return "aborted"
             if ans == "repeat":
                 self.repeat()
+
+
+def _preload() -> None:
+    """Import now what the screens between runs use (the learning curve's matplotlib): with
+    motion the next run's start pose streams from a thread meanwhile, and a first import
+    holds the GIL for tens of ms at a time (65 ms measured on a loaded machine); the bridge
+    fades a stream silent for its stale gap (100 ms)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot  # noqa: F401
+    import matplotlib.ticker  # noqa: F401
+
+    import sessions.summary  # noqa: F401
 
 
 def _f(v) -> float:

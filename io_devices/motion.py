@@ -245,6 +245,15 @@ class MotionPublisher(SinkBase):
                 raise UsageError(f"--motion: the platform did not reach the run's start pose "
                                  f"within {timeout_s:g} s (bridge {state}: {self.link.reason})")
 
+    def platform_state(self, timeout_s: float = 0.25) -> tuple[str | None, str]:
+        """The bridge's state and its reason now, asked on its control socket (between runs:
+        the trigger screen and the experimenter's console); (None, "") when it does not
+        answer within ``timeout_s``."""
+        if self.link is None:
+            self.link = PlatformLink(self._ctx, self.cfg.bridge.control)  # type: ignore[attr-defined]
+        state = self.link.ask(timeout_s)
+        return state, (self.link.reason if state is not None else "")
+
     def _start_ready(self) -> None:
         """Stream the start pose at 100 Hz from a thread (only between runs: the loop's own
         messages never overlap it, the run's first tick halts it)."""

@@ -82,8 +82,10 @@ def _hint(canvas: Canvas, text: str) -> None:
 
 
 def draw_trigger(canvas: Canvas, run: int, kind: str, detail: str = "",
-                 keys: str = OPERATOR_KEYS) -> None:
-    """Before each run of a session: the subject starts it with the trigger (or space)."""
+                 keys: str = OPERATOR_KEYS, platform: str = "") -> None:
+    """Before each run of a session: the subject starts it with the trigger (or space).
+    ``platform``: the motion platform's state for the experimenter (a small line above the
+    keys, e.g. "platform TRACKING" or "no motion"); never a timing verdict."""
     w, h = canvas.width, canvas.height
     canvas.fill(BACKDROP)
     canvas.text(f"Run {run} ({kind})", (w / 2, h * 0.33), max(16, int(h * 0.08)), TEXT)
@@ -91,6 +93,8 @@ def draw_trigger(canvas: Canvas, run: int, kind: str, detail: str = "",
                 max(12, int(h * 0.055)), ACCENT)
     if detail:
         canvas.text(detail, (w / 2, h * 0.66), max(10, int(h * 0.04)), TEXT)
+    if platform:
+        canvas.text(platform, (w / 2, h * 0.86), max(9, int(h * 0.032)), TEXT)
     _hint(canvas, keys)
 
 

@@ -231,6 +231,12 @@ def test_session_with_operator_keys_plateau_and_motion(tmp_path, lab, capsys,
     assert rc == 0, out
     assert not op.steps, f"script not used up: {op.steps}"
     assert [i["run"] for s, i in op.seen if s == "trigger"] == [1, 1, 2, 3, 4, 5, 6, 7]
+    # the trigger screen (and the console) shows the platform's state, asked as it is shown:
+    # parked before run 1 (it engages on run 1's start pose), then tracking the next run's
+    # start pose between the runs
+    assert [i["platform"] for s, i in op.seen if s == "trigger"] == [
+        "PARKED", "PARKED"] + ["TRACKING"] * 6
+    assert out.count("waiting for the trigger / space; platform TRACKING") == 6
 
     side = yaml.safe_load((ses / "session.yaml").read_text())
     assert side["status"] == "finished" and side["subject"] == "S07"
@@ -549,6 +555,7 @@ def test_joystick_session_trigger_button_unplug_and_replug(tmp_path, lab, capsys
         stick = d.channels["stick"] if r["complete"] else d.channels["stick"][:-1]
         assert np.allclose(stick, half, rtol=1e-12, atol=0)
     assert "ABORTED (joystick lost)" in out
+    assert out.count("waiting for the trigger / space; no motion") == 4
 
 
 def test_session_screens_say_what_to_press():
@@ -562,7 +569,11 @@ def test_session_screens_say_what_to_press():
 
     t = words(overlay.draw_trigger, 3, "measurement", "condition rlff4")
     assert t[:3] == ["Run 3 (measurement)", "press the trigger / space to start run 3",
-                     "condition rlff4"] and t[-1] == overlay.OPERATOR_KEYS
+                     "condition rlff4"] and t[-1] == overlay.OPERATOR_KEYS and len(t) == 4
+    t = words(overlay.draw_trigger, 3, "measurement", "", overlay.OPERATOR_KEYS,
+              "platform TRACKING")
+    assert t == ["Run 3 (measurement)", "press the trigger / space to start run 3",
+                 "platform TRACKING", overlay.OPERATOR_KEYS]
     s = words(overlay.draw_run_score, 4, "training", {"rms_ey_m": 0.1234, "max_ey_m": 0.5}, True)
     assert s[0] == "Run 4 (training) complete"
     assert "RMS error  0.12 m" in s and "max error  0.50 m" in s
