@@ -61,6 +61,9 @@ input:                    # lab inputs (joystick, keyboard, mouse)
   invert: false
   dead_zone: 0.0          # fraction of full axis travel
   keyboard_rate_per_s: 2.0  # axis units per second while an arrow key is held
+  axis_min: -1.0          # the joystick axis's calibration: its left stop, rest and right
+  axis_centre: 0.0        # stop as read (a lab session measures them at its start and
+  axis_max: 1.0           # stores them in session.yaml; each run's header has them)
 
 display:                  # SPEC §11
   scene: outside          # outside (Fig. 11) or schematic (Fig. 2)

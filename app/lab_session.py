@@ -103,6 +103,82 @@ class Session:
             return state, f"platform FAULT ({reason}): reset it at the bridge"
         return state, f"platform {state}"
 
+    # ------------------------------------------------------------------ the stick
+    def needs_calibration(self) -> bool:
+        """A session flown with the joystick is calibrated once, at its start (a resumed
+        session keeps what session.yaml has); ``--no-calibrate`` uses the config's."""
+        r = self.runner
+        inputs = {c.input for c in r.protocol.conditions} | {
+            r.protocol.training_condition.input}
+        return ("joystick" in inputs and r.stick_calibration is None
+                and not getattr(self.args, "no_calibrate", False))
+
+    def calibrate_stick(self, overlay) -> str:
+        """The move-to-the-stops routine on the session's window: the axis is read about
+        60 times a second; space (or Enter, or a click) takes the extremes seen as the stops
+        and the last 0.5 s at rest as the centre, stores them in session.yaml (the runs
+        apply them, their headers record them); until both stops are reached and the
+        stick rests, it says what is missing instead. Q or Esc: "abort"."""
+        import time
+
+        from app import display
+        from io_devices.joystick import JoystickSource, StickCalibrator
+        from io_devices.sdl import PUMP
+
+        cfg = self.cfg
+        while True:
+            try:
+                src = JoystickSource(cfg, index=self.args.joystick, axis=self.args.axis)
+                break
+            except UsageError as exc:
+                print(f"  cannot calibrate the stick: {exc}", flush=True)
+                ans = self.ask("device", lambda c, m=str(exc): overlay.draw_message(
+                    c, "input device missing", m[:90]), trigger="retry")
+                if ans == "abort":
+                    return "abort"
+        print(f"  stick calibration: joystick {src.index} ({src.name}), axis {src.axis}: "
+              "move it to both stops, let it go, then space", flush=True)
+        pg = self.window.pygame
+        trig_types = {getattr(pg, n) for n in display.TRIGGER_EVENTS}
+        trig_keys = {getattr(pg, n) for n in display.TRIGGER_KEYS}
+        cal = StickCalibrator()
+        message = ""
+        PUMP.pump()  # presses from before the screen never answer it
+        for fn in list(display.SCREEN_OBSERVERS):
+            fn("calibrate", {"joystick": src.index, "axis": src.axis})
+        t0 = time.perf_counter()
+        try:
+            while True:
+                done = False
+                for e in PUMP.pump():
+                    if e.type == pg.QUIT or (e.type == pg.KEYDOWN
+                                             and e.key in (pg.K_q, pg.K_ESCAPE)):
+                        return "abort"
+                    if e.type in trig_types or (e.type == pg.KEYDOWN and e.key in trig_keys):
+                        done = True
+                a = src.axis_value()
+                cal.feed(time.perf_counter() - t0, a)
+                if done:
+                    try:
+                        got = cal.result()
+                    except ValueError as exc:
+                        message = str(exc)
+                        print(f"  calibration not taken: {message}", flush=True)
+                    else:
+                        self.runner.set_stick_calibration({
+                            **got, "joystick": src.index, "name": src.name,
+                            "guid": src.guid, "axis": src.axis})
+                        print(f"  stick calibrated: stops {got['axis_min']:+.4f} / "
+                              f"{got['axis_max']:+.4f}, centre {got['axis_centre']:+.4f} "
+                              f"(stored in {self.runner.sidecar.name})", flush=True)
+                        return "done"
+                overlay.draw_calibration(
+                    self.window.canvas, a, cal.lo, cal.hi, message)
+                self.window.flip()
+                time.sleep(1 / 60)
+        finally:
+            src.close()
+
     # ------------------------------------------------------------------ progress
     def progress(self, kind: str) -> str:
         """Where the session stands, for the experimenter's line: the plateau rule while
@@ -212,7 +288,11 @@ class Session:
                 self.cfg, f"lrsim sub-{r.subject} ses-{r.session:02d}")
             if self.rig.motion is not None:
                 _preload()
-            ended = self._loop(overlay)
+            if self.needs_calibration() and self.calibrate_stick(overlay) == "abort":
+                r.abort_session("aborted by the experimenter at the stick's calibration")
+                ended = "aborted"
+            else:
+                ended = self._loop(overlay)
         finally:
             self.rig.close()
         n = len(r.runs)

@@ -23,6 +23,24 @@ class Input:
     invert: bool = False
     dead_zone: float = field(default=0.0, metadata=rng(0.0, 0.5))
     keyboard_rate_per_s: float = field(default=2.0, metadata=pos())
+    # the joystick axis's calibration (readings in [-1, 1]): its stops and its rest; a lab
+    # session measures them at its start (docs/FORMAT.md, session.yaml) and its runs carry them
+    axis_min: float = field(default=-1.0, metadata=rng(-1.0, 1.0))
+    axis_centre: float = field(default=0.0, metadata=rng(-1.0, 1.0))
+    axis_max: float = field(default=1.0, metadata=rng(-1.0, 1.0))
+
+    def check(self, prefix: str) -> None:
+        lo, c, hi = self.axis_min, self.axis_centre, self.axis_max
+        if not (lo + MIN_HALF_TRAVEL <= c <= hi - MIN_HALF_TRAVEL):
+            raise ValueError(
+                f"{prefix}.axis_min/axis_centre/axis_max: {lo!r} / {c!r} / {hi!r}: each stop "
+                f"must be at least {MIN_HALF_TRAVEL:g} from the centre"
+            )
+
+
+#: A calibrated stop closer than this to the centre (in axis units) is a stick that was not
+#: moved to its stops: refused.
+MIN_HALF_TRAVEL = 0.3
 
 
 @dataclass(frozen=True)

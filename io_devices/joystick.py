@@ -7,6 +7,8 @@ the next run opens the device afresh, so a re-plugged stick works again.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from io_devices.config import DeviceConfig
@@ -36,6 +38,59 @@ def list_joysticks() -> list[dict]:
     return out
 
 
+def calibrated(a: float, lo: float, centre: float, hi: float) -> float:
+    """An axis reading on the calibrated scale: the rest ``centre`` reads 0 and each stop
+    (``lo``, ``hi``) reads -1 / +1, each side scaled on its own (a stick whose springs
+    centre it off the middle, or whose travel is not symmetric), clamped to [-1, 1]. The
+    default calibration (-1, 0, 1) is the identity."""
+    if not math.isfinite(a):
+        return a
+    x = (a - centre) / (hi - centre) if a >= centre else (a - centre) / (centre - lo)
+    return max(-1.0, min(1.0, x))
+
+
+class StickCalibrator:
+    """The move-to-the-stops routine's arithmetic: fed the axis readings while the subject
+    moves the stick to both stops and lets it go, ``result`` gives its stops (the extremes
+    seen) and its rest (the median of the last ``rest_s``), or says what is missing."""
+
+    def __init__(self, rest_s: float = 0.5, still: float = 0.03) -> None:
+        self.rest_s, self.still = rest_s, still
+        self.lo = math.inf
+        self.hi = -math.inf
+        self.samples: list[tuple[float, float]] = []
+
+    def feed(self, t: float, a: float) -> None:
+        if not math.isfinite(a):
+            return
+        self.lo, self.hi = min(self.lo, a), max(self.hi, a)
+        self.samples.append((t, a))
+        while self.samples and self.samples[0][0] < t - self.rest_s:
+            self.samples.pop(0)
+
+    def rest(self) -> list[float]:
+        return [a for _, a in self.samples]
+
+    def result(self) -> dict[str, float]:
+        """{"axis_min", "axis_centre", "axis_max"}; a ``ValueError`` naming what is missing
+        (a stop not reached, or the stick not resting) with the numbers."""
+        from io_devices.config import MIN_HALF_TRAVEL
+
+        rest = sorted(self.rest())
+        if not rest:
+            raise ValueError("no readings yet")
+        centre = rest[len(rest) // 2]
+        if rest[-1] - rest[0] > self.still:
+            raise ValueError(f"let the stick go: it moved {rest[-1] - rest[0]:.3f} over the "
+                             f"last {self.rest_s:g} s (at rest: <= {self.still:g})")
+        for name, stop in (("left", self.lo), ("right", self.hi)):
+            if abs(stop - centre) < MIN_HALF_TRAVEL:
+                raise ValueError(f"move the stick to its {name} stop: it reached {stop:+.3f}, "
+                                 f"{abs(stop - centre):.3f} from the centre {centre:+.3f} "
+                                 f"(needs >= {MIN_HALF_TRAVEL:g})")
+        return {"axis_min": self.lo, "axis_centre": centre, "axis_max": self.hi}
+
+
 class JoystickSource:
     """Input source: axis ``axis`` of joystick ``index`` -> stick deflection (rad)."""
 
@@ -56,6 +111,7 @@ class JoystickSource:
         self.axis = ic.axis if axis is None else axis
         self.invert = ic.invert if invert is None else invert
         self.dead_zone = ic.dead_zone if dead_zone is None else dead_zone
+        self.calibration = (ic.axis_min, ic.axis_centre, ic.axis_max)
         self.mapping = StickMapping.from_config(cfg)
         self._pump = pump
         self._lost = False
@@ -111,7 +167,8 @@ class JoystickSource:
         if self._lost:
             raise RunAborted("joystick lost")
         return self.mapping.axis_to_deflection(
-            self.axis_value(), invert=self.invert, dead_zone=self.dead_zone
+            calibrated(self.axis_value(), *self.calibration), invert=self.invert,
+            dead_zone=self.dead_zone,
         )
 
     def close(self) -> None:
@@ -126,4 +183,6 @@ class JoystickSource:
             "axis": self.axis,
             "invert": self.invert,
             "dead_zone": self.dead_zone,
+            "calibration": dict(zip(("axis_min", "axis_centre", "axis_max"),
+                                    self.calibration)),
         }

@@ -98,6 +98,36 @@ def draw_trigger(canvas: Canvas, run: int, kind: str, detail: str = "",
     _hint(canvas, keys)
 
 
+def draw_calibration(canvas: Canvas, reading: float, lo: float, hi: float,
+                     message: str = "", keys: str = "space: done   Q end session") -> None:
+    """The stick's calibration at a session's start: the axis's travel as a bar, the
+    reading now (a marker) and the extremes seen so far (ticks); ``message`` says what is
+    missing when the experimenter pressed space too early."""
+    w, h = canvas.width, canvas.height
+    canvas.fill(BACKDROP)
+    canvas.text("Stick calibration", (w / 2, h * 0.2), max(16, int(h * 0.08)), TEXT)
+    canvas.text("move the stick to its left and right stops, then let it go",
+                (w / 2, h * 0.34), max(11, int(h * 0.045)), ACCENT)
+    x0, x1, y = w * 0.15, w * 0.85, h * 0.55
+
+    def x(a: float) -> float:
+        return x0 + (max(-1.0, min(1.0, a)) + 1.0) / 2.0 * (x1 - x0)
+
+    canvas.line(TEXT, (x0, y), (x1, y), max(1, int(h * 0.006)))
+    canvas.line(TEXT, (x(0.0), y - h * 0.03), (x(0.0), y + h * 0.03), 1)
+    for a in (lo, hi):
+        if abs(a) <= 1.0:
+            canvas.line(ACCENT, (x(a), y - h * 0.05), (x(a), y + h * 0.05), 2)
+    if abs(reading) <= 1.0:
+        canvas.circle(ACCENT, (x(reading), y), max(4, int(h * 0.02)))
+    seen = (f"reading {reading:+.3f}   stops seen {lo:+.3f} / {hi:+.3f}" if abs(lo) <= 1.0
+            else f"reading {reading:+.3f}")
+    canvas.text(seen, (w / 2, h * 0.68), max(10, int(h * 0.04)), TEXT)
+    if message:
+        canvas.text(message, (w / 2, h * 0.78), max(10, int(h * 0.038)), ACCENT)
+    _hint(canvas, keys)
+
+
 def draw_run_score(canvas: Canvas, run: int, kind: str, metrics: dict, complete: bool,
                    reason: str = "", keys: str = OPERATOR_KEYS) -> None:
     """After each run of a session: the score (SPEC §8), or why the run ended early."""

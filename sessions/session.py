@@ -33,6 +33,10 @@ RUN_RE = re.compile(r"sub-([A-Za-z0-9]{1,16})_ses-(\d{2,})_run-(\d{3,})" + re.es
 SIDECAR = "session.yaml"
 
 
+#: The stick calibration's numbers (session.yaml ``stick_calibration``, config ``input.*``).
+CALIBRATION_KEYS = ("axis_min", "axis_centre", "axis_max")
+
+
 def check_subject(subject: str) -> str:
     """A pseudonymous subject code: 1-16 letters or digits (e.g. S07, P3A). Names, spaces
     and punctuation are refused so that no identity ends up in file names."""
@@ -280,6 +284,26 @@ class SessionRunner:
         self._save()
 
     @property
+    def stick_calibration(self) -> dict | None:
+        """The stick's calibration measured at this session's start (session.yaml
+        ``stick_calibration``: axis_min, axis_centre, axis_max and the device), or None."""
+        cal = self.state.get("stick_calibration")
+        if not isinstance(cal, dict):
+            return None
+        if not all(isinstance(cal.get(k), (int, float)) and not isinstance(cal.get(k), bool)
+                   for k in CALIBRATION_KEYS):
+            raise UsageError(f"{self.sidecar}: stick_calibration needs numbers "
+                             f"{', '.join(CALIBRATION_KEYS)}")
+        return cal
+
+    def set_stick_calibration(self, cal: dict) -> None:
+        """Store the stick's calibration (the runs planned from now on apply it); the
+        numbers are checked like the config's ``input.axis_*``."""
+        self.base_config.replace(**{f"input.{k}": float(cal[k]) for k in CALIBRATION_KEYS})
+        self.state["stick_calibration"] = {**cal, "measured": utc_now()}
+        self._save()
+
+    @property
     def seed_base(self) -> int:
         v = self.state.get("seed_base", 0)
         return v if isinstance(v, int) and not isinstance(v, bool) else 0
@@ -422,10 +446,14 @@ class SessionRunner:
         number = max(nums, default=0) + 1
         if number > 999:
             raise UsageError(f"{self.dir}: run numbers are exhausted (999)")
+        cal = self.stick_calibration
         cfg = self.base_config.replace(**{
             "disturbance.gain": cond.disturbance_gain,
             "display.scene": cond.scene,
             "pilot.model": cond.pilot,
+            # the stick as calibrated at this session's start: every run applies it, and
+            # its header (the config) records it
+            **({f"input.{k}": float(cal[k]) for k in CALIBRATION_KEYS} if cal else {}),
         })
         meta = {"subject": self.subject, "session": self.session, "run": number,
                 "kind": kind, "condition": cond.name, "protocol": self.protocol.name}

@@ -55,10 +55,12 @@ def _stick(cfg, args, pg) -> list[Check]:
     pg.event.pump()
     a = js.get_axis(axis)
     dz = max(cfg.input.dead_zone, 0.05)
+    c = cfg.input.axis_centre  # as calibrated (a session measures it at its start)
     return [Check("stick", True, f"joystick {idx} {js.get_name()!r}, axis {axis} of "
                   f"{js.get_numaxes()}"),
-            Check("centre", abs(a) <= dz, f"axis {axis} rests at {a:+.3f} (within +-{dz:g} "
-                  "of the centre when released)")]
+            Check("centre", abs(a - c) <= dz, f"axis {axis} rests at {a:+.3f} (within "
+                  f"+-{dz:g} of the centre {c:+.3f} when released; a session calibrates "
+                  "the stops and the centre at its start)")]
 
 
 def _priority(args) -> Check:

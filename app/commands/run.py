@@ -89,6 +89,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="data folder (default ./data): DIR/sub-ID/ses-NN/")
     s.add_argument("--session", type=int, metavar="N", default=None,
                    help="session number (default: resume the latest unfinished, else the next)")
+    s.add_argument("--no-calibrate", action="store_true",
+                   help="skip the stick's calibration at the start of a new session (move to "
+                        "both stops, let go; stored in session.yaml, applied to its runs): "
+                        "the config's input.axis_min/axis_centre/axis_max are used")
     add_rt_priority_arg(p)
     add_config_arg(p)
     p.add_argument("--json", action="store_true", help="print one JSON object as the last line")

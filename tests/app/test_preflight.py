@@ -79,6 +79,15 @@ def test_all_pass_with_a_centred_stick_and_a_parked_bridge(tmp_path, capsys, bri
                        str(vj.device_index), "--skip", "display", "--skip", "priority")
         assert rc == 1 and not res["checks"]["centre"]["ok"]
         assert "+0.6" in res["checks"]["centre"]["detail"]
+        # a stick calibrated to rest at +0.2 (input.axis_centre) passes there, not at 0
+        lab = _cfg(tmp_path, bridge)
+        lab.write_text(lab.read_text() + "input: {axis_centre: 0.2}\n")
+        for at, ok in ((0.2, True), (0.0, False)):
+            vj.set_axis(0, at)
+            rc, res = _run(capsys, "--config", str(lab), "--joystick", str(vj.device_index),
+                           "--skip", "display", "--skip", "priority", "--skip", "bridge",
+                           "--data", str(tmp_path / "DATA"))
+            assert res["checks"]["centre"]["ok"] is ok, res
 
 
 def test_each_missing_part_fails_with_what_was_looked_for(tmp_path, capsys):

@@ -528,7 +528,7 @@ def test_joystick_session_trigger_button_unplug_and_replug(tmp_path, lab, capsys
     display.SCREEN_OBSERVERS.append(operator)
     try:
         rc = main(["run", "--subject", "J1", "--protocol", str(proto), "--data", str(data),
-                   "--config", str(lab), "--joystick", str(index)])
+                   "--config", str(lab), "--joystick", str(index), "--no-calibrate"])
     finally:
         display.SCREEN_OBSERVERS.remove(operator)
         for s in sticks:
@@ -556,6 +556,108 @@ def test_joystick_session_trigger_button_unplug_and_replug(tmp_path, lab, capsys
         assert np.allclose(stick, half, rtol=1e-12, atol=0)
     assert "ABORTED (joystick lost)" in out
     assert out.count("waiting for the trigger / space; no motion") == 4
+
+
+def test_a_joystick_session_calibrates_the_stick_at_its_start(tmp_path, lab, capsys):
+    """A real SDL (virtual) stick whose travel reads -0.8 .. +0.9 and which rests at +0.05:
+    the session's first screen is the calibration; space before the stops are reached is
+    refused with the reason; moved to both stops and let go, space stores the stops and the
+    centre in session.yaml, and the session's runs apply them (the stick at +0.9 is full
+    right deflection, 17 deg) and record them in their headers."""
+    import math
+
+    from io_devices.sdl_virtual import VirtualJoystick, axis_to_raw
+
+    proto = tmp_path / "protocol.yaml"
+    proto.write_text(STICK_PROTOCOL)
+    data = tmp_path / "data"
+    vj = VirtualJoystick(axes=2, buttons=2)
+    lo, centre, hi = (axis_to_raw(v) / 32767 for v in (-0.8, 0.05, 0.9))
+    vj.set_axis(0, 0.05)
+    moves = [0.05] * 5 + ["space"] + [-0.4, -0.8, -0.8, -0.2, 0.4, 0.9, 0.9, 0.3] + [
+        0.05] * 60 + ["space"]
+
+    def move_stick(events) -> None:  # one step of the routine per event pump (~60 Hz)
+        if not moves:
+            PUMP.remove(move_stick)
+            return
+        step = moves.pop(0)
+        if step == "space":
+            post_key("K_SPACE")
+        else:
+            vj.set_axis(0, step)
+
+    def stick_at_right_stop() -> None:
+        vj.set_axis(0, 0.9)
+        post_key("K_SPACE")
+
+    script = [("calibrate", lambda: PUMP.add(move_stick)),
+              ("trigger", stick_at_right_stop), ("score", None)]
+    seen = []
+
+    def operator(screen, info):
+        seen.append(screen)
+        if not script:
+            post_key("K_q")
+            return
+        want, act = script.pop(0)
+        assert screen == want, (screen, want, seen)
+        if act is not None:
+            act()
+
+    argv = ["run", "--subject", "C1", "--protocol", str(proto), "--data", str(data),
+            "--config", str(lab), "--joystick", str(vj.device_index)]
+    display.SCREEN_OBSERVERS.append(operator)
+    try:
+        rc = main(argv)
+        out = capsys.readouterr().out
+    finally:
+        display.SCREEN_OBSERVERS.remove(operator)
+        vj.detach()
+    assert rc == 0, out
+    assert "calibration not taken: move the stick to its left stop" in out
+    assert seen == ["calibrate", "trigger", "score", "trigger"]  # then Q
+    ses = session_dir(data, "C1")
+    from sessions.session import SessionRunner
+
+    again = SessionRunner(data, "C1", session=1)  # resumed: the calibration is there
+    assert again.stick_calibration == yaml.safe_load(
+        (ses / "session.yaml").read_text())["stick_calibration"]
+    side = yaml.safe_load((ses / "session.yaml").read_text())
+    cal = side["stick_calibration"]
+    assert (cal["axis_min"], cal["axis_centre"], cal["axis_max"]) == pytest.approx(
+        (lo, centre, hi), abs=1e-4)
+    assert cal["joystick"] == vj.device_index and cal["axis"] == 0 and cal["measured"]
+    d = read_run(ses / side["runs"][0]["file"])
+    assert d.config.input.axis_min == cal["axis_min"]
+    assert d.config.input.axis_centre == cal["axis_centre"]
+    assert d.config.input.axis_max == cal["axis_max"]
+    assert np.allclose(d.channels["stick"], math.radians(17.0), rtol=0, atol=1e-9)
+
+
+def test_stick_calibration_arithmetic():
+    """Each side scaled on its own; the routine refuses stops not reached and a stick that
+    does not rest, naming the numbers."""
+    from io_devices.joystick import StickCalibrator, calibrated
+
+    assert calibrated(0.05, -0.8, 0.05, 0.9) == 0.0
+    assert calibrated(0.9, -0.8, 0.05, 0.9) == 1.0 and calibrated(-0.8, -0.8, 0.05, 0.9) == -1.0
+    assert calibrated(0.475, -0.8, 0.05, 0.9) == pytest.approx(0.5, abs=1e-12)
+    assert calibrated(-0.375, -0.8, 0.05, 0.9) == pytest.approx(-0.5, abs=1e-12)
+    assert calibrated(0.99, -0.8, 0.05, 0.9) == 1.0  # beyond the stop: clamped
+    assert calibrated(0.3, -1.0, 0.0, 1.0) == 0.3  # the default is the identity
+    cal = StickCalibrator()
+    for i, a in enumerate([0.0, -0.2] + [0.0] * 7):
+        cal.feed(i * 0.1, a)
+    with pytest.raises(ValueError, match="left stop: it reached -0.200"):
+        cal.result()
+    for i, a in enumerate([-0.9, 0.95, 0.5, 0.0]):
+        cal.feed(1.0 + i * 0.1, a)
+    with pytest.raises(ValueError, match="let the stick go"):
+        cal.result()
+    for i in range(10):
+        cal.feed(2.0 + i * 0.1, 0.01)
+    assert cal.result() == {"axis_min": -0.9, "axis_centre": 0.01, "axis_max": 0.95}
 
 
 def test_session_screens_say_what_to_press():
