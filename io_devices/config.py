@@ -40,7 +40,7 @@ class Input:
 
 #: A calibrated stop closer than this to the centre (in axis units) is a stick that was not
 #: moved to its stops: refused.
-MIN_HALF_TRAVEL = 0.3
+MIN_HALF_TRAVEL = 0.5
 
 
 @dataclass(frozen=True)

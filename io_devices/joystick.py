@@ -85,9 +85,9 @@ class StickCalibrator:
                              f"last {self.rest_s:g} s (at rest: <= {self.still:g})")
         for name, stop in (("left", self.lo), ("right", self.hi)):
             if abs(stop - centre) < MIN_HALF_TRAVEL:
-                raise ValueError(f"move the stick to its {name} stop: it reached {stop:+.3f}, "
-                                 f"{abs(stop - centre):.3f} from the centre {centre:+.3f} "
-                                 f"(needs >= {MIN_HALF_TRAVEL:g})")
+                raise ValueError(f"move the stick to its {name} stop, then let it go: it "
+                                 f"reached {stop:+.3f}, {abs(stop - centre):.3f} from its rest "
+                                 f"{centre:+.3f} (needs >= {MIN_HALF_TRAVEL:g})")
         return {"axis_min": self.lo, "axis_centre": centre, "axis_max": self.hi}
 
 

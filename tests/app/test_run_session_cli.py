@@ -649,7 +649,7 @@ def test_stick_calibration_arithmetic():
     cal = StickCalibrator()
     for i, a in enumerate([0.0, -0.2] + [0.0] * 7):
         cal.feed(i * 0.1, a)
-    with pytest.raises(ValueError, match="left stop: it reached -0.200"):
+    with pytest.raises(ValueError, match="left stop, then let it go: it reached -0.200"):
         cal.result()
     for i, a in enumerate([-0.9, 0.95, 0.5, 0.0]):
         cal.feed(1.0 + i * 0.1, a)
