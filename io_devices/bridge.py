@@ -24,6 +24,7 @@ import signal
 import sys
 import time
 import traceback
+from array import array
 from pathlib import Path
 from typing import IO, Any
 
@@ -154,6 +155,10 @@ class BridgeProcess:
         self.counts = {"received": 0, "auth_failures": 0, "disconnects": 0, "accepted": 0}
         self.overruns = 0
         self.io_errors = 0
+        # every valid message's age on arrival (ms, now - stamp_ns: one host's clock), for
+        # the log's ticks and the footer's percentiles
+        self.arrival_ms = array("d")
+        self._arrival: float | None = None
         self._said_reasons: set[str] = set()
         self.k = 0
 
@@ -345,6 +350,7 @@ class BridgeProcess:
             rejects = self._rejects(t, results)
             if self._log:
                 self._tick_line(out, time.monotonic() - t0, feedback, k, rejects)
+            self._arrival = None
             self._logged_k = k
             k += 1
             self.k = k
@@ -497,6 +503,7 @@ class BridgeProcess:
                 "io_errors": self.io_errors,
                 **self._counters(),
                 "reasons": dict(self.validator.reasons),
+                "arrival_age_ms": _percentiles(self.arrival_ms),
                 **(self.platform.stats() if self.platform else {}),
             }
             if error is not None:
@@ -517,8 +524,12 @@ class BridgeProcess:
             except zmq.Again:
                 break
             self.counts["received"] += 1
-            r = check(data, time.monotonic_ns())
+            now = time.monotonic_ns()
+            r = check(data, now)
             results.append(r)
+            if not isinstance(r, Rejected):  # its age on arrival: the transport's latency
+                self._arrival = (now - r.stamp_ns) * 1e-6
+                self.arrival_ms.append(self._arrival)
         return results
 
     def _events(self, zmq) -> None:
@@ -616,6 +627,8 @@ class BridgeProcess:
             "msg_t": out.msg_t,
             "seq": out.seq,
             "msg_age_ms": None if out.msg_age is None else round(out.msg_age * 1e3, 4),
+            # the newest valid message received this tick: its age on arrival (None: none)
+            "arrival_age_ms": None if self._arrival is None else round(self._arrival, 4),
             # the tick's instant on CLOCK_MONOTONIC since the start: t, plus what the
             # resynchronisations after overruns shifted the grid by
             "clock": round(out.t + (self._t0 - self._t_start), 6),
@@ -693,6 +706,19 @@ class PlatformFailed(Exception):
         super().__init__(f"{part}: {error}")
         self.part = part
         self.error = error
+
+
+def _percentiles(xs) -> dict[str, float | int | None]:
+    """n, p50, p99 and max of the messages' ages on arrival (ms); None without any. Only
+    meaningful with the simulator on this host (one monotonic clock)."""
+    if not len(xs):
+        return {"n": 0, "p50": None, "p99": None, "max": None}
+    s = sorted(xs)
+
+    def q(p: float) -> float:
+        return round(s[min(len(s) - 1, int(round(p * (len(s) - 1))))], 4)
+
+    return {"n": len(s), "p50": q(0.5), "p99": q(0.99), "max": round(s[-1], 4)}
 
 
 def _one_line(exc: BaseException) -> str:

@@ -66,6 +66,13 @@ def test_the_platform_tracks_from_the_first_tick_to_the_last(tmp_path, capsys):
     rep = tracking(lines)
     assert rep["states"] == ["TRACKING"] and rep["ticks_compared"] > 500
     assert rep["roll_mrad"]["max"] <= 2.0 and rep["lateral_mm"]["max"] <= 10.0, rep
+    # the bridge's side of the latency: each valid message's age on arrival, per tick and
+    # in the footer (n, p50, p99, max); the same numbers both ways
+    foot = lines[-1]
+    arr = sorted(r["arrival_age_ms"] for r in ticks if r.get("arrival_age_ms") is not None)
+    a = foot["arrival_age_ms"]
+    assert a["n"] >= len(arr) > 300 and 0.0 <= a["p50"] <= a["p99"] <= a["max"] <= 250.0
+    assert a["max"] >= arr[-1] - 1e-3  # a tick logs the newest of its messages only
 
 
 def test_no_bridge_answering_means_no_run(tmp_path, capsys):
