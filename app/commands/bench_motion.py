@@ -57,6 +57,10 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="also fly an S-second `lrsim headless --realtime --motion` run to a "
                         "real `lrsim bridge --platform sim` (default limits) and report how "
                         "closely the pose followed the cue (0: skip; 15 is a good length)")
+    p.add_argument("--tracking-rt", type=int, default=0, metavar="N",
+                   help="with --tracking: the bridge and the run under SCHED_FIFO priority N "
+                        "(Linux, needs CAP_SYS_NICE), so a busy machine's scheduling does not "
+                        "hide the tracking (default 0: normal priority)")
     add_config_arg(p)
 
 
@@ -71,7 +75,7 @@ def _pct(xs: list[float], q: float) -> float:
     return s[min(len(s) - 1, int(round(q * (len(s) - 1))))]
 
 
-def measure_tracking(seconds: float) -> dict:
+def measure_tracking(seconds: float, rt: int = 0) -> dict:
     """Fly ``seconds`` of ``lrsim headless --realtime --motion`` (model pilot) to a real
     ``lrsim bridge --platform sim`` with the default limits, both as processes, and read the
     bridge's log: the pose against the cue at the same instant and against the newest
@@ -95,12 +99,15 @@ def measure_tracking(seconds: float) -> dict:
         bridge = subprocess.Popen(
             [sys.executable, "-m", "app", "bridge", "--platform", "sim", "--endpoint", ep,
              "--control", ctl, "--log", str(log)], cwd=root, env=env,
-            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            preexec_fn=(lambda: os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(rt)))
+            if rt > 0 else None)
         try:
             time.sleep(1.0)
             sim = subprocess.run(
                 [sys.executable, "-m", "app", "headless", "--realtime", "--duration",
-                 f"{seconds:g}", "--motion", ep, "--config", str(lab), "--json"],
+                 f"{seconds:g}", "--motion", ep, "--config", str(lab), "--json",
+                 *(["--rt-priority", str(rt)] if rt > 0 else [])],
                 cwd=root, env=env, capture_output=True, text=True, timeout=seconds + 90.0)
             time.sleep(0.3)
         finally:
@@ -118,6 +125,7 @@ def measure_tracking(seconds: float) -> dict:
     rep["sim_late_ticks"] = timing.get("late_ticks")
     rep["sim_lateness_max_ms"] = timing.get("lateness_max_ms")
     rep["seconds"] = seconds
+    rep["rt_priority"] = rt
     return rep
 
 
@@ -214,12 +222,16 @@ def measure_motion(args: argparse.Namespace) -> h.Report:
     if args.tracking > 0:
         if not 1.0 <= args.tracking <= 600.0:
             raise UsageError(f"--tracking {args.tracking:g}: 1..600 s (or 0 to skip)")
-        tr = measure_tracking(args.tracking)
+        if not 0 <= args.tracking_rt <= 99:
+            raise UsageError(f"--tracking-rt {args.tracking_rt}: 0..99")
+        tr = measure_tracking(args.tracking, args.tracking_rt)
         res["tracking"] = tr
         r, y = tr["roll_mrad"], tr["lateral_mm"]
         rm, ym = tr["roll_vs_message_mrad"], tr["lateral_vs_message_mm"]
+        fifo = f", SCHED_FIFO {tr['rt_priority']}" if tr["rt_priority"] else ""
         notes += [
-            f"  tracking ({tr['seconds']:g} s run, {tr['ticks_compared']} bridge ticks, states "
+            f"  tracking ({tr['seconds']:g} s run{fifo}, {tr['ticks_compared']} bridge ticks, "
+            f"states "
             f"{'/'.join(tr['states'])}; simulator {tr['sim_late_ticks']} late ticks, worst "
             f"{tr['sim_lateness_max_ms']:.1f} ms): pose vs the cue at the same instant: roll "
             f"p50 {r['p50']:.3f} / p99 {r['p99']:.3f} / max {r['max']:.3f} mrad, lateral "
