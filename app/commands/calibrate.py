@@ -6,9 +6,10 @@ import argparse
 
 from app.commands.dispatch import register_targets
 
-TARGETS = ("remnant",)
+TARGETS = ("remnant", "stick")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    register_targets(sub, "calibrate", "calibrate a config value (the remnant's intensity)",
+    register_targets(sub, "calibrate",
+                     "calibrate a config value (the remnant's intensity, the stick's stops)",
                      "calibrate", TARGETS)

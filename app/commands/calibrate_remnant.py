@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import argparse
 
-HELP = "remnant.intensity for var(n)/var(u) = 15 % over the four models (SPEC §7)"
+HELP = "remnant.intensity for var(n)/var(u) = 15 %% over the four models (SPEC §7)"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
