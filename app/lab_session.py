@@ -105,12 +105,14 @@ class Session:
 
     # ------------------------------------------------------------------ the stick
     def needs_calibration(self) -> bool:
-        """A session flown with the joystick is calibrated once, at its start (a resumed
-        session keeps what session.yaml has); ``--no-calibrate`` uses the config's."""
+        """A session flown with the joystick is calibrated once, at its start, before its
+        first run (a resumed session keeps what session.yaml has, and one whose runs were
+        flown uncalibrated stays so: its runs must map the stick alike); ``--no-calibrate``
+        uses the config's."""
         r = self.runner
         inputs = {c.input for c in r.protocol.conditions} | {
             r.protocol.training_condition.input}
-        return ("joystick" in inputs and r.stick_calibration is None
+        return ("joystick" in inputs and r.stick_calibration is None and not r.runs
                 and not getattr(self.args, "no_calibrate", False))
 
     def calibrate_stick(self, overlay) -> str:

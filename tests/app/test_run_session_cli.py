@@ -556,6 +556,20 @@ def test_joystick_session_trigger_button_unplug_and_replug(tmp_path, lab, capsys
         assert np.allclose(stick, half, rtol=1e-12, atol=0)
     assert "ABORTED (joystick lost)" in out
     assert out.count("waiting for the trigger / space; no motion") == 4
+    # a session whose runs were flown uncalibrated is never calibrated later (its runs must
+    # map the stick alike): resumed without --no-calibrate, no calibration screen
+    import argparse
+
+    from app.config import load_config
+    from app.lab_session import Session
+
+    args = argparse.Namespace(protocol=None, subject="J1", motion=None, lsl=False,
+                              data=str(data), session=1, no_calibrate=False)
+    ses_obj = Session(args, load_config())
+    try:
+        assert ses_obj.runner.runs and not ses_obj.needs_calibration()
+    finally:
+        ses_obj.rig.close()
 
 
 def test_a_joystick_session_calibrates_the_stick_at_its_start(tmp_path, lab, capsys):
