@@ -16,7 +16,6 @@ from typing import TYPE_CHECKING
 
 from plant.errors import UsageError
 from plant.registry import Registry
-from sessions.files import atomic_output
 
 if TYPE_CHECKING:
     from sessions.runfile import RunData
@@ -136,21 +135,20 @@ def to_npz(data: RunData, f) -> None:
 
 def export(data: RunData, fmt: str, out: str | Path, *, force: bool = False) -> Path:
     """Write ``data`` as ``fmt`` to ``out``: to a temporary file next to it, then renamed,
-    so a failed export never leaves half a file (and never overwrites without ``force``)."""
+    so a failed export never leaves half a file. The rule of ``sessions.outputs``: an
+    existing file only with ``force``, and never the run it exports nor any run file,
+    ``force`` or not."""
+    from sessions.outputs import Outputs
+
     if fmt not in FORMATS:
         raise UsageError(f"--to {fmt}: must be one of {', '.join(FORMATS.names())}")
     out = Path(out)
-    if out.exists() and not force:
-        raise UsageError(f"{out}: already exists (use --force to overwrite)")
-    if out.is_dir():
-        raise UsageError(f"{out}: is a directory")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    write = FORMATS.get(fmt).write
-    try:
-        with atomic_output(out, replace=force) as tmp:
-            write(data, tmp)
-    except FileExistsError:
-        raise UsageError(f"{out}: already exists (use --force to overwrite)") from None
+    if out.suffix.lower() == ".lrrun":
+        raise UsageError(f"{out}: an export is not a run file; name it "
+                         f"{out.with_suffix(FORMATS.get(fmt).suffix).name} or the like")
+    rule = Outputs(None, force=force, inputs=[data.path] if data.path else [])
+    with rule.file(out) as tmp:
+        FORMATS.get(fmt).write(data, tmp)
     return out
 
 

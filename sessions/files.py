@@ -36,7 +36,8 @@ def atomic_output(path: str | Path, *, replace: bool = True) -> Iterator[Path]:
     is fsynced and renamed over ``path`` (with ``replace=False`` an existing ``path`` is
     never replaced: ``FileExistsError``), otherwise it is removed."""
     path = Path(path)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}{path.suffix}")
+    # bounded: a long name that fits must not fail for its temporary's longer one
+    tmp = path.with_name(f".{path.stem[:64]}.tmp{os.getpid()}{path.suffix[:16]}")
     try:
         yield tmp
         with open(tmp, "rb+") as f:
