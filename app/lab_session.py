@@ -21,8 +21,7 @@ from pathlib import Path
 
 from app.config import Config
 from app.errors import UsageError
-
-CURVE_PNG = "learning_curve.png"
+from sessions.summary import CURVE_PNG
 
 
 class Session:
@@ -124,19 +123,18 @@ class Session:
 
     def write_curve(self) -> Path | None:
         """Rewrite the learning curve PNG of the session folder (atomically: a viewer that
-        reloads it never sees half a file)."""
-        from sessions.files import atomic_output
-        from sessions.summary import plot_learning_curve, session_rows
+        reloads it never sees half a file). A curve that cannot be written (a foreign file
+        in its place, a full disk) is said in one line: the session goes on."""
+        from sessions.summary import session_rows, write_learning_curve
 
         r = self.runner
         try:
             rows, _ = session_rows(r.dir)
-        except UsageError:
+            return write_learning_curve(rows, r.dir / CURVE_PNG,
+                                        title=f"sub-{r.subject} ses-{r.session:02d}")
+        except UsageError as exc:
+            print(f"  learning curve not written: {exc}", flush=True)
             return None
-        out = r.dir / CURVE_PNG
-        with atomic_output(out) as tmp:
-            plot_learning_curve(rows, tmp, title=f"sub-{r.subject} ses-{r.session:02d}")
-        return out
 
     # ------------------------------------------------------------------ one run
     def spec(self, plan):

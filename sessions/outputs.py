@@ -6,7 +6,7 @@ there) unless ``--force``, and never, even with ``--force``, a run file (``.lrru
 that starts like one) or the command's own input.
 
 "Its own earlier output" is known from a manifest, ``.lrsim-outputs.json``, in each folder lrsim
-writes into: per file name the writer (``export``, ``reproduce``, ``analyze``, ``learning
+writes into: per file name the writer (``reproduced figure``, ``analysis report``, ``learning
 curve``), the size and the SHA-256 of what it wrote. A listed file whose bytes are unchanged may
 be replaced by the same writer; anything else needs ``--force``. The manifest is replaced
 atomically; a damaged or foreign one counts as empty (so nothing is replaced without
@@ -139,8 +139,8 @@ class Outputs:
             return p
         if self.writer is None:
             raise UsageError(f"{p}: already exists (use --force to overwrite)")
-        raise UsageError(f"{p}: already exists and is not lrsim {self.writer}'s unchanged "
-                         "output; use --force to replace it")
+        raise UsageError(f"{p}: already exists and is not an unchanged lrsim {self.writer} "
+                         "(use --force to replace it)")
 
     def wrote(self, p: Path) -> bool:
         """Whether ``p`` is, byte for byte, what this writer last wrote there."""

@@ -970,15 +970,24 @@ def _num(v: Any, fmt: str = ".3f") -> str:
     return format(v, fmt)
 
 
-def write_report(res: dict, out: str | Path, title: str = "lrsim analysis") -> dict[str, Path]:
+def write_report(res: dict, out: str | Path, title: str = "lrsim analysis", *,
+                 force: bool = False) -> dict[str, Path]:
     """report.html (figures inline), analysis.json and CSV files in folder ``out``:
     runs.csv (one row per run of the study: subject, session, run, kind, condition, verdict,
     scores, ARX fit), subjects.csv (one row per subject and condition), and per condition
-    the numbers of Figs. 14, 15, 17-18."""
+    the numbers of Figs. 14, 15, 17-18. Under the rule of ``sessions.outputs``: written
+    into a staging folder, then each file renamed into ``out`` (an earlier report is
+    replaced, a file lrsim did not write only with ``force``; all are checked first)."""
+    from sessions.outputs import Outputs
+
+    with Outputs("analysis report", force=force).folder(out) as stage:
+        paths = _write_report_files(res, stage.dir, title)
+    return {k: stage.final(p) for k, p in paths.items()}
+
+
+def _write_report_files(res: dict, d: Path, title: str) -> dict[str, Path]:
     import matplotlib.pyplot as plt
 
-    d = Path(out)
-    d.mkdir(parents=True, exist_ok=True)
     figs = make_figures(res)
     paths = {"json": d / "analysis.json", "html": d / "report.html"}
     paths["json"].write_text(json.dumps(_clean(res)), encoding="utf-8")

@@ -137,13 +137,50 @@ def learning_curve_figure(rows: list[Row], title: str = ""):
 
 
 def plot_learning_curve(rows: list[Row], out: str | Path, title: str = "") -> Path:
-    """Save ``learning_curve_figure(rows, title)`` as a PNG at ``out``."""
+    """Save ``learning_curve_figure(rows, title)`` as a PNG at ``out`` (no checks: see
+    ``write_learning_curve``)."""
     import matplotlib.pyplot as plt
 
     fig = learning_curve_figure(rows, title)
     out = Path(out)
     try:
-        fig.savefig(out, dpi=CURVE_DPI)
+        fig.savefig(out, dpi=CURVE_DPI, format="png")
     finally:
         plt.close(fig)
+    return out
+
+
+#: The learning curve's name in a session folder (``lrsim run --subject``, ``simulate-study``
+#: and ``lrsim summary`` all write it there).
+CURVE_PNG = "learning_curve.png"
+
+
+def curve_path(plot: str | Path | None, folder: str | Path) -> Path:
+    """Where ``summary --plot`` writes: ``folder/learning_curve.png`` by default, a folder's
+    ``learning_curve.png``, a name without a suffix with ``.png`` added; any other suffix is
+    refused (the file is a PNG, whatever its name says)."""
+    if plot is None:
+        return Path(folder) / CURVE_PNG
+    if str(plot) == "":
+        raise UsageError("--plot: an empty path")
+    p = Path(plot)
+    if p.is_dir():
+        return p / CURVE_PNG
+    if p.suffix == "":
+        return p.with_name(p.name + ".png")
+    if p.suffix.lower() != ".png":
+        raise UsageError(f"--plot {plot}: the learning curve is a PNG; name a .png file")
+    return p
+
+
+def write_learning_curve(rows: list[Row], out: str | Path, title: str = "", *,
+                         force: bool = False) -> Path:
+    """The learning curve at ``out`` under the rule of ``sessions.outputs``: it replaces an
+    earlier learning curve, never a file lrsim did not write there (without ``force``) nor a
+    run file; atomically (a viewer that reloads it never sees half a file)."""
+    from sessions.outputs import Outputs
+
+    out = Path(out)
+    with Outputs("learning curve", force=force).file(out) as tmp:
+        plot_learning_curve(rows, tmp, title)
     return out

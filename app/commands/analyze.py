@@ -39,6 +39,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="study folder (sub-*/ses-*), subject folder, session folder or any "
                    "folder of .lrrun files")
     p.add_argument("--out", required=True, metavar="OUT", help="output folder")
+    p.add_argument("--force", action="store_true",
+                   help="replace files in OUT that are not an earlier lrsim report")
     p.add_argument("--rule", choices=("plateau", "paper"), default="plateau",
                    help="order rule over the pooled measurement runs (default plateau; both "
                    "are reported)")
@@ -62,10 +64,14 @@ def main(args: argparse.Namespace) -> int:
         raise UsageError("--na and --nb go together (or leave both to the order rule)")
     if args.max_order < 1:
         raise UsageError("--max-order must be at least 1")
+    from sessions.outputs import check_folder
+
+    check_folder(args.out)  # a file in the way: before the analysis, not after it
     runs = load_study(args.folder)
     res = analyze_runs(runs, config_from_args(args), na=args.na, nb=args.nb, nk=args.nk,
                        orders=range(1, args.max_order + 1), rule=args.rule)
-    paths = write_report(res, args.out, title=f"lrsim analysis of {args.folder}")
+    paths = write_report(res, args.out, title=f"lrsim analysis of {args.folder}",
+                         force=args.force)
     groups = groups_of(res)
     summary = {
         "runs": len(res["runs"]),

@@ -32,14 +32,9 @@ def print_json(obj: Any) -> None:
 
 def output_dir(path: str) -> Path:
     """The output folder of a command, created if needed (a clear error if it cannot be)."""
-    from app.errors import UsageError
+    from sessions.outputs import check_folder
 
-    out = Path(path)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise UsageError(f"{out}: cannot create output folder: {exc.strerror}") from None
-    return out
+    return check_folder(path)
 
 
 def add_motion_arg(p: argparse.ArgumentParser, what: str = "stream motion cues") -> None:
@@ -134,11 +129,29 @@ def check_lsl_args(args: argparse.Namespace) -> float | None:
     return wait
 
 
+def add_force_arg(p: argparse.ArgumentParser) -> None:
+    """``--force`` of the commands that write into a folder (``sessions.outputs``)."""
+    p.add_argument("--force", action="store_true",
+                   help="replace files in the output folder that lrsim did not write (never a "
+                   "run file)")
+
+
+def staged(args: argparse.Namespace, out: Path, produce, *a):
+    """``produce(staging_dir, *a) -> (result, files)`` under the output rule of a reproduced
+    figure (``sessions.outputs``): an earlier figure is replaced, a foreign file only with
+    --force; the files are returned where they end up in ``out``."""
+    from sessions.outputs import Outputs
+
+    with Outputs("reproduced figure", force=getattr(args, "force", False)).folder(out) as st:
+        res, files = produce(st.dir, *a)
+    return res, [st.final(f) for f in files]
+
+
 def figure_command(args: argparse.Namespace, produce, report) -> int:
     """The body of a ``lrsim reproduce figN`` command: the output folder, the config, the
     figure's ``produce(cfg, out, with_plot) -> (result, files)`` and ``report``."""
     out = output_dir(args.out)
     cfg = config_from_args(args)
-    res, files = produce(cfg, out, not args.no_plot)
+    res, files = staged(args, out, lambda d: produce(cfg, d, not args.no_plot))
     report(res, files, cfg)
     return 0

@@ -13,7 +13,7 @@ INDEX = "index.md"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from app.commands.common import add_config_arg
+    from app.commands.common import add_config_arg, add_force_arg
 
     p.add_argument("--out", required=True, metavar="DIR", help="folder for every figure")
     p.add_argument("--runs", type=int, default=20,
@@ -23,6 +23,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--nb", type=int, default=None,
                    help="Figs. 8-9: ARX coefficients per B for every model (with --na)")
     p.add_argument("--no-plot", action="store_true", help="write the CSVs only")
+    add_force_arg(p)
     add_config_arg(p)
 
 
@@ -39,8 +40,9 @@ def main(args: argparse.Namespace) -> int:
     from app.commands import reproduce_fig8 as fig8
     from app.commands import reproduce_fig9 as fig9
     from app.commands import reproduce_fig12 as fig12
-    from app.commands.common import config_from_args, output_dir
+    from app.commands.common import config_from_args, output_dir, staged
     from app.errors import UsageError
+    from sessions.outputs import Outputs
 
     if not 1 <= args.runs <= 200:
         raise UsageError(f"--runs {args.runs}: must be within 1..200")
@@ -54,7 +56,7 @@ def main(args: argparse.Namespace) -> int:
              f"{args.config or 'the packaged defaults'}; {cfg.timing.rate_hz:g} Hz, "
              f"K_dphi = {cfg.disturbance.gain:g} deg).", ""]
 
-    res1, files = fig1.produce(cfg, out, plot)
+    res1, files = staged(args, out, lambda d: fig1.produce(cfg, d, plot))
     fig1.report(res1, files, cfg)
     index += _section("Fig. 1: target position, velocity, acceleration",
                       f"lrsim reproduce fig1 --out DIR{common}", files,
@@ -66,7 +68,7 @@ def main(args: argparse.Namespace) -> int:
     levels = fig6.default_levels()
     print(f"Fig. 6: {len(levels)} disturbance levels x {len(table_sets(cfg))} models, "
           "no remnant", file=sys.stderr)
-    table, files = fig6.produce(cfg, out, levels, plot)
+    table, files = staged(args, out, lambda d: fig6.produce(cfg, d, levels, plot))
     fig6.report(levels, table, files)
     at4 = ["at 4 deg: max|e_y| " + ", ".join(f"{m} {table[m][levels.index(4.0)]:.3f} m"
                                               for m in table)] if 4.0 in levels else []
@@ -77,7 +79,7 @@ def main(args: argparse.Namespace) -> int:
     given = f" --na {args.na} --nb {args.nb}" if args.na is not None else ""
     for mod, remnant, stem, runs in ((fig8, False, "fig8", 1), (fig9, True, "fig9", args.runs)):
         ns = argparse.Namespace(out=str(out), runs=runs, no_plot=args.no_plot,
-                                config=args.config, na=args.na, nb=args.nb)
+                                config=args.config, na=args.na, nb=args.nb, force=args.force)
         res, files = fig8.produce(ns, remnant, stem, mod.TITLE, orders)
         lines = []
         for m, d in res["models"].items():
@@ -91,12 +93,12 @@ def main(args: argparse.Namespace) -> int:
                           + (f" --runs {runs}" if remnant and runs != 20 else ""),
                           files, lines)
 
-    res12, files = fig12.produce(cfg, out, plot)
+    res12, files = staged(args, out, lambda d: fig12.produce(cfg, d, plot))
     fig12.report(res12, files, cfg)
     index += _section("Fig. 12: roll disturbance time history and spectrum",
                       f"lrsim reproduce fig12 --out DIR{common}", files,
                       [f"std over one period {res12['std_window_deg']:.3f} deg"])
 
-    (out / INDEX).write_text("\n".join(index), encoding="utf-8")
+    Outputs("reproduced figure", force=args.force).write_text(out / INDEX, "\n".join(index))
     print(f"wrote {out / INDEX}")
     return 0

@@ -15,10 +15,11 @@ COLUMNS = ("t", "f_t", "f_t_dot", "f_t_ddot")
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from app.commands.common import add_config_arg
+    from app.commands.common import add_config_arg, add_force_arg
 
     p.add_argument("--out", required=True, metavar="DIR", help="folder for fig1.csv, fig1.png")
     p.add_argument("--no-plot", action="store_true", help="write the CSV only")
+    add_force_arg(p)
     add_config_arg(p)
 
 

@@ -19,10 +19,11 @@ HELP = "Fig. 12: roll disturbance time history and spectrum (CSV + PNG)"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from app.commands.common import add_config_arg
+    from app.commands.common import add_config_arg, add_force_arg
 
     p.add_argument("--out", required=True, metavar="DIR", help="folder for fig12.csv, .png")
     p.add_argument("--no-plot", action="store_true", help="write the CSV only")
+    add_force_arg(p)
     add_config_arg(p)
 
 

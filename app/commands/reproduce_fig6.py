@@ -13,12 +13,13 @@ PAPER_AT_4 = {"FB": 3.0, "RLFF": 0.26}
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    from app.commands.common import add_config_arg
+    from app.commands.common import add_config_arg, add_force_arg
 
     p.add_argument("--out", required=True, metavar="DIR", help="folder for fig6.csv, fig6.png")
     p.add_argument("--max", type=float, default=10.0, metavar="DEG", help="largest level (10)")
     p.add_argument("--step", type=float, default=0.5, metavar="DEG", help="level step (0.5)")
     p.add_argument("--no-plot", action="store_true", help="write the CSV only")
+    add_force_arg(p)
     add_config_arg(p)
 
 
@@ -104,7 +105,7 @@ def produce(cfg, out: Path, levels, with_plot: bool = True) -> tuple[dict, list[
 
 
 def main(args: argparse.Namespace) -> int:
-    from app.commands.common import config_from_args, output_dir
+    from app.commands.common import config_from_args, output_dir, staged
     from app.errors import UsageError
 
     if not (0.0 < args.step <= args.max <= 90.0):
@@ -116,7 +117,7 @@ def main(args: argparse.Namespace) -> int:
 
     print(f"Fig. 6: {len(levels)} disturbance levels x {len(pilot_sets(cfg))} models, "
           "no remnant", file=sys.stderr)
-    table, files = produce(cfg, out, levels, not args.no_plot)
+    table, files = staged(args, out, lambda d: produce(cfg, d, levels, not args.no_plot))
     report(levels, table, files)
     return 0
 

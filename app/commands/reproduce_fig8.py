@@ -32,7 +32,7 @@ RULE_GIVEN = "--na/--nb"
 
 
 def add_arguments(p: argparse.ArgumentParser, runs_default: int = 1) -> None:
-    from app.commands.common import add_config_arg
+    from app.commands.common import add_config_arg, add_force_arg
 
     p.add_argument("--out", required=True, metavar="DIR", help="folder for the PNG and CSVs")
     p.add_argument("--na", type=int, default=None,
@@ -43,6 +43,7 @@ def add_arguments(p: argparse.ArgumentParser, runs_default: int = 1) -> None:
     p.add_argument("--runs", type=int, default=runs_default,
                    help=f"runs per model, seeds 0..N-1 (default {runs_default})")
     p.add_argument("--no-plot", action="store_true", help="write the CSVs only")
+    add_force_arg(p)
     add_config_arg(p)
 
 
@@ -274,7 +275,7 @@ def run(args: argparse.Namespace, remnant: bool, stem: str, title: str,
 def produce(args: argparse.Namespace, remnant: bool, stem: str, title: str,
             orders: dict | None = None) -> tuple[dict, list[Path]]:
     """The study, its table on stdout, the CSVs and the PNG: (the study, the files)."""
-    from app.commands.common import config_from_args, output_dir
+    from app.commands.common import config_from_args, output_dir, staged
     from app.errors import UsageError
 
     if not 1 <= args.runs <= 200:
@@ -287,7 +288,8 @@ def produce(args: argparse.Namespace, remnant: bool, stem: str, title: str,
     rem = "with remnant" if remnant else "no remnant"
     print(f"{stem}: {len(seeds)} run(s) per model, {rem}", file=sys.stderr)
     res = study(cfg, remnant, seeds, orders, _bar)
-    files = write_csv(res, out, stem)
+    _, files = staged(args, out, lambda d: (None, _write_files(res, d, stem, title,
+                                                             not args.no_plot)))
     print(f"ARX identification, {rem}; Y_ft+ey vs Eq. 19 over {BAND[0]}-{BAND[1]} rad/s "
           f"(mean of the runs)")
     print(order_text(res))
@@ -308,12 +310,17 @@ def produce(args: argparse.Namespace, remnant: bool, stem: str, title: str,
         print("var(remnant)/var(u) over the window, mean of the runs: "
               + ", ".join(f"{m} {v:.3f}" for m, v in per.items())
               + f"; mean {np.mean(list(per.values())):.3f}")
-    if not args.no_plot:
+    print("wrote " + ", ".join(str(f) for f in files))
+    return res, files
+
+
+def _write_files(res: dict, out: Path, stem: str, title: str, with_plot: bool) -> list[Path]:
+    files = write_csv(res, out, stem)
+    if with_plot:
         png = out / f"{stem}.png"
         plot(res, png, title)
         files.append(png)
-    print("wrote " + ", ".join(str(f) for f in files))
-    return res, files
+    return files
 
 
 TITLE = "Fig. 8: ARX estimate of Y_ft+ey vs Eq. 19, no remnant"

@@ -285,14 +285,11 @@ def simulate_subject(data: Path, sid: str, set_name: str, index: int, protocol, 
 
 def _write_curve(runner) -> None:
     """The session folder's learning curve, as the lab leaves it."""
-    from app.lab_session import CURVE_PNG
-    from sessions.files import atomic_output
-    from sessions.summary import plot_learning_curve, session_rows
+    from sessions.summary import CURVE_PNG, session_rows, write_learning_curve
 
     rows, _ = session_rows(runner.dir)
-    with atomic_output(runner.dir / CURVE_PNG) as tmp:
-        plot_learning_curve(rows, tmp, title=f"sub-{runner.subject} ses-{runner.session:02d} "
-                            "(simulated)")
+    write_learning_curve(rows, runner.dir / CURVE_PNG,
+                         title=f"sub-{runner.subject} ses-{runner.session:02d} (simulated)")
 
 
 def main(args: argparse.Namespace) -> int:
