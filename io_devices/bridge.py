@@ -100,6 +100,37 @@ def limits_dict(b) -> dict[str, Any]:
     return out
 
 
+def open_log(path: str) -> IO[str]:
+    """The bridge's log, opened to append: an earlier bridge log is kept (the platform's
+    safety record is never lost; each run adds its own header, ticks and footer after it) and
+    any other file (a run file, a document) is refused, never written over."""
+    if str(path) == "":
+        raise UsageError("--log: an empty path")
+    p = Path(path)
+    try:
+        if p.is_dir():
+            raise UsageError(f"--log {path}: is a folder; name a file")
+        torn = False
+        if p.exists() and p.stat().st_size > 0:
+            with open(p, "rb") as f:
+                first = f.readline(1 << 20)
+                f.seek(-1, os.SEEK_END)
+                torn = f.read(1) != b"\n"  # a kill -9 mid-line
+            try:
+                head = json.loads(first)
+            except ValueError:
+                head = None
+            if not (isinstance(head, dict) and head.get("kind") == "header" and "bridge" in head):
+                raise UsageError(f"--log {path}: exists and is not a bridge log; it is never "
+                                 "written over (name another file)")
+        log = open(p, "a", encoding="utf-8")  # noqa: SIM115 - closed by _close_log
+        if torn:
+            log.write("\n")  # the new header starts on its own line
+        return log
+    except OSError as exc:
+        raise UsageError(f"--log {path}: {exc.strerror or exc}") from None
+
+
 class BridgeProcess:
     """Sockets, platform, log and signals around ``BridgeCore``; ``run`` until parked after a
     stop request (SIGINT, SIGTERM or the control command ``stop``)."""
@@ -143,11 +174,8 @@ class BridgeProcess:
         try:
             self._open_sockets(zmq, curve_dir)
             self.platform = make_platform(b, self.settings.dt)
-            if log_path:
-                try:
-                    self._log = open(log_path, "w", encoding="utf-8")  # noqa: SIM115
-                except OSError as exc:
-                    raise UsageError(f"--log {log_path}: {exc}") from None
+            if log_path is not None:
+                self._log = open_log(log_path)
         except BaseException:
             self._teardown()
             raise
