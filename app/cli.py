@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from app.commands.dispatch import optional_module
+from app.commands.dispatch import optional_module, refuse_empty_paths
 from app.errors import USER_ERRORS
 
 #: Subcommands in the order ``--help`` lists them.
@@ -45,6 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
         mod = optional_module(f"app.commands.{name.replace('-', '_')}")
         if mod is not None:
             mod.register(sub)
+    refuse_empty_paths(parser)
     return parser
 
 

@@ -35,3 +35,27 @@ def register_targets(
             add(tp)
         tp.set_defaults(func=mod.main)
     p.set_defaults(func=lambda args: (p.print_help(), 2)[1])
+
+
+#: The metavars of the options and arguments that name a file or folder.
+PATH_METAVARS = frozenset({"FILE", "PATH", "DIR", "PNG", "OUT", "DATA", "P.yaml"})
+
+
+def _nonempty(inner):
+    def path(text: str):
+        if text == "":
+            raise argparse.ArgumentTypeError("an empty path")
+        return inner(text) if inner is not None else text
+
+    return path
+
+
+def refuse_empty_paths(parser: argparse.ArgumentParser) -> None:
+    """Every path option and argument of ``parser`` and its subcommands refuses "" (exit 2):
+    ``--record ""`` meant no file at all, not the current folder."""
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for sub in action.choices.values():
+                refuse_empty_paths(sub)
+        elif action.metavar in PATH_METAVARS:
+            action.type = _nonempty(action.type)
