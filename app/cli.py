@@ -60,9 +60,10 @@ def main(argv: list[str] | None = None) -> int:
     except USER_ERRORS as exc:
         print(f"lrsim {args.command}: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"lrsim {args.command}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM/SIGHUP in a run (app.loop)
+        print(f"lrsim {args.command}: {getattr(exc, 'reason', 'interrupted')}",
+              file=sys.stderr)
+        return getattr(exc, "exit_status", 130)
     except BrokenPipeError:
         return 0
 

@@ -16,6 +16,8 @@ per-tick sinks): a 60 s run takes a few milliseconds here (``lrsim bench core``)
 
 from __future__ import annotations
 
+import signal
+import threading
 import time
 from typing import Any
 
@@ -99,6 +101,50 @@ def _deliver(listeners: list, k0: int, rows: np.ndarray) -> None:
         raise err
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM or SIGHUP during a run: handled as Ctrl-C is (every sink closes, the recorder
+    writes its footer), with its own reason and exit status 128 + N."""
+
+    def __init__(self, signum: int) -> None:
+        self.signum = signum
+        self.reason = f"terminated ({signal.Signals(signum).name})"
+        self.exit_status = 128 + signum
+        super().__init__(self.reason)
+
+
+class _Endings:
+    """SIGTERM and SIGHUP as ``Terminated`` while a run flies (main thread, and only where
+    they would kill us: a SIGHUP ignored by nohup stays ignored). The first raises; later
+    ones while the sinks close are only remembered, so they never cut the footer short."""
+
+    def __init__(self) -> None:
+        self.caught: int | None = None
+        self.armed = True
+        self._old: dict[int, Any] = {}
+        if threading.current_thread() is not threading.main_thread():
+            return
+        for name in ("SIGTERM", "SIGHUP"):
+            sig = getattr(signal, name, None)
+            if sig is None or signal.getsignal(sig) is not signal.SIG_DFL:
+                continue
+            try:
+                self._old[sig] = signal.signal(sig, self._on_signal)
+            except (ValueError, OSError):  # pragma: no cover - not allowed here
+                pass
+
+    def _on_signal(self, signum: int, frame: object) -> None:
+        if self.caught is None:
+            self.caught = signum
+        if self.armed:
+            self.armed = False
+            raise Terminated(signum)
+
+    def restore(self) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+        self._old.clear()
+
+
 def run(
     config: Any,
     clock: Clock,
@@ -112,9 +158,32 @@ def run(
     late_threshold_s: float = 0.002,
     judge: Any = None,
 ) -> Outcome:
-    """Fly one run to its end (or abort) and return its outcome; sinks are always closed.
+    """Fly one run to its end (or abort) and return its outcome; sinks are always closed
+    (also on SIGTERM and SIGHUP, which end the run as Ctrl-C does: ``Terminated``).
     ``judge(timing, ticks) -> dict`` adds to the timing record (the verdict) before the
     sinks close, so the recorder's footer holds it."""
+    endings = _Endings()
+    try:
+        return _run(config, clock, source, sinks, endings, seed=seed, duration_s=duration_s,
+                    meta=meta, plant=plant, late_threshold_s=late_threshold_s, judge=judge)
+    finally:
+        endings.restore()
+
+
+def _run(
+    config: Any,
+    clock: Clock,
+    source: Source,
+    sinks: list[Sink],
+    endings: _Endings,
+    *,
+    seed: int = 0,
+    duration_s: float | None = None,
+    meta: dict | None = None,
+    plant: Plant | None = None,
+    late_threshold_s: float = 0.002,
+    judge: Any = None,
+) -> Outcome:
     timeline = Timeline.from_config(config, duration_s)
     plant = plant or Plant.from_config(config)
     score = ScoreKeeper()
@@ -193,13 +262,15 @@ def run(
     except RunAborted as exc:
         reason = exc.reason
         pending = _tell_abort(all_sinks, done, reason)
-    except KeyboardInterrupt as exc:
-        reason = "interrupted"
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM/SIGHUP (Terminated)
+        endings.armed = False
+        reason = getattr(exc, "reason", "interrupted")
         pending = exc
         _tell_abort(all_sinks, done, reason)
     except BaseException as exc:  # a crash still closes every sink (the recorder's footer)
         reason = f"error: {type(exc).__name__}: {exc}"
         pending = exc
+    endings.armed = False  # from here on a SIGTERM is remembered, never raised mid-close
     if done > delivered:  # the last, short block
         try:
             _deliver(on_block, delivered, rows[: done - delivered])
@@ -231,6 +302,8 @@ def run(
             except Exception as exc:  # one failing sink must not keep the others from closing
                 if pending is None:
                     pending = exc
+    if pending is None and endings.caught is not None:
+        pending = Terminated(endings.caught)  # it came while the sinks closed
     if pending is not None:
         raise pending
     return outcome

@@ -253,19 +253,25 @@ class Recorder(SinkBase):
 
 @contextlib.contextmanager
 def _sigint_deferred():
-    """Ignore Ctrl-C while the footer is written (main thread only). It is not raised again
-    afterwards: the run is ending anyway, and raising from a sink's close would keep the
-    loop from closing the other sinks."""
+    """Hold Ctrl-C, SIGTERM and SIGHUP while the footer is written (main thread only; a
+    signal that is ignored stays ignored). They are not raised again here: the run is
+    ending anyway, and raising from a sink's close would keep the loop from closing the
+    other sinks (the loop remembers a SIGTERM or SIGHUP of its own)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     caught: list[int] = []
-    try:
-        old = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
-    except (ValueError, OSError):  # not allowed here (embedded interpreter)
-        yield
-        return
+    old: dict[int, object] = {}
+    for name in ("SIGINT", "SIGTERM", "SIGHUP"):
+        sig = getattr(signal, name, None)
+        if sig is None or signal.getsignal(sig) is signal.SIG_IGN:
+            continue
+        try:
+            old[sig] = signal.signal(sig, lambda signum, frame: caught.append(signum))
+        except (ValueError, OSError):  # not allowed here (embedded interpreter)
+            pass
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, old)
+        for sig, h in old.items():
+            signal.signal(sig, h)
