@@ -35,6 +35,9 @@ class Session:
         self.cfg = cfg
         protocol = load_protocol(args.protocol, cfg) if args.protocol else None
         check_subject(args.subject)
+        from sessions.outputs import check_folder
+
+        check_folder(args.data or "data", "data folder")  # a file in the way: one line
         # Before the runner writes anything: a bad endpoint must not leave an empty session.
         self.rig = Rig.open(cfg, window=False, motion=args.motion, lsl=args.lsl)
         try:

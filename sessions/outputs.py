@@ -75,9 +75,11 @@ def read_manifest(folder: Path) -> dict[str, dict]:
     return {k: v for k, v in files.items() if isinstance(k, str) and isinstance(v, dict)}
 
 
-def check_folder(path: str | Path, what: str = "output folder") -> Path:
+def check_folder(path: str | Path, what: str = "output folder", *,
+                 target: Path | None = None) -> Path:
     """``path`` as a folder to write into, created if needed; a file in the way (``path``
-    or one of its parents), a missing permission or a full disk is one line."""
+    or one of its parents), a missing permission or a full disk is one line (naming
+    ``target``, the file to be written in it, if given)."""
     out = Path(path)
     if str(path) == "":
         raise UsageError(f"{what}: an empty path")
@@ -85,6 +87,8 @@ def check_folder(path: str | Path, what: str = "output folder") -> Path:
         for p in (out, *out.parents):
             if p.exists() or p.is_symlink():
                 if not p.is_dir():
+                    if target is not None:
+                        raise UsageError(f"{target}: {p} is a file, not a folder")
                     whose = "" if p == out else f" (a parent of {out})"
                     raise UsageError(f"{p}: is a file, not a folder{whose}")
                 break
@@ -124,7 +128,7 @@ class Outputs:
             raise UsageError(f"{p}: lrsim's record of what it wrote here; choose another name")
         if p.is_dir():
             raise UsageError(f"{p}: is a folder; name a file")
-        check_folder(p.parent)
+        check_folder(p.parent, target=p)
         for src in self.inputs:
             with contextlib.suppress(OSError):
                 if p.exists() and os.path.samefile(p, src):

@@ -30,11 +30,30 @@ from sessions.runfile import block_record, make_header, packb, utc_now
 
 
 def check_new_recording(path: str | Path) -> Path:
-    """A recording is never overwritten: refuse a path that exists, at once (exit 2)."""
+    """A recording is never overwritten: refuse a path that exists, at once (exit 2); and
+    say what is really wrong with one that cannot be made (a file where a parent folder
+    belongs, a name too long, a folder that cannot be written)."""
+    from sessions.outputs import check_folder, describe_os_error
+
+    if str(path) == "":
+        raise UsageError("--record: an empty path")
     p = Path(path)
-    if p.exists():
-        raise UsageError(f"{p}: already exists; a recording is never overwritten")
+    try:
+        if p.exists() or p.is_symlink():
+            raise UsageError(f"{p}: already exists; a recording is never overwritten")
+    except OSError as exc:
+        raise UsageError(f"{p}: {describe_os_error(exc)}") from None
+    check_folder(p.parent, "recording's folder", target=p)
+    if len(p.name.encode()) > _name_max(p.parent):
+        raise UsageError(f"{p}: file name too long ({len(p.name.encode())} bytes)")
     return p
+
+
+def _name_max(folder: Path) -> int:
+    try:
+        return os.pathconf(folder, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        return 255
 
 
 class Recorder(SinkBase):
@@ -78,8 +97,8 @@ class Recorder(SinkBase):
 
     # ------------------------------------------------------------------ sink hooks
     def start(self, run: RunInfo) -> None:
+        check_new_recording(self.path)
         try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
             f = open(self.path, "xb")  # exclusive: never overwrite, even in a race
         except FileExistsError:
             raise UsageError(

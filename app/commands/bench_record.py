@@ -74,6 +74,10 @@ def measure_record(args: argparse.Namespace) -> Report:
         return fn
 
     kinds = ("plain", "recorded")
+    if args.dir is not None:
+        from sessions.outputs import check_folder
+
+        check_folder(args.dir, "--dir folder")
     with tempfile.TemporaryDirectory(dir=args.dir, prefix="lrsim-bench-") as tmp:
         fly(RunSpec(cfg, input="model"))  # compile / load the kernels
         res = measure([Case(k, k, headless(k == "recorded"), timed=False) for k in kinds],

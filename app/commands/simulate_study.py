@@ -302,7 +302,9 @@ def main(args: argparse.Namespace) -> int:
     if not 0 <= args.seed <= 1_000_000:
         raise UsageError(f"--seed {args.seed}: must be within 0..1000000")
     protocol = load_protocol(args.protocol, cfg) if args.protocol else Protocol()
-    data = Path(args.data)
+    from sessions.outputs import check_folder
+
+    data = check_folder(args.data, "data folder")
     ids = [f"S{i + 1:02d}" for i in range(len(sets))]
     _check_fresh(data, ids)
     train, meas = _expected_runs(protocol)
