@@ -172,6 +172,10 @@ class DisplaySink(SinkBase):
         self.cfg = cfg
         self.pump = pump
         self.screenshot_dir = screenshots
+        if screenshots:  # a file in the way or a read-only folder: before the run, not after
+            from sessions.outputs import check_folder
+
+            check_folder(screenshots, "--screenshots folder")
         self.screenshot_times = tuple(screenshot_times)
         self.show_score = show_score
         self.draw_every_cfg = cfg.display.draw_every
@@ -286,16 +290,30 @@ class DisplaySink(SinkBase):
             "scene": getattr(self.scene, "name", type(self.scene).__name__),
         }
 
+    def _save_shots(self, shots) -> None:
+        """Each screenshot encoded in memory, then written under the output rule
+        (``sessions.outputs``: atomically, an earlier screenshot replaced, a foreign file
+        refused); a full disk is a ``UsageError`` and a shot not on disk is never listed."""
+        import io
+
+        from sessions.outputs import Outputs
+
+        rule = Outputs("screenshot", hint="choose another --screenshots folder")
+        for t, surf in shots:
+            name = os.path.join(
+                self.screenshot_dir, f"{getattr(self.scene, 'name', 'scene')}_t{t:06.2f}.png"
+            )
+            buf = io.BytesIO()
+            self._pygame.image.save(surf, buf, name)
+            with rule.file(name) as tmp:
+                tmp.write_bytes(buf.getvalue())
+            self.saved.append(name)
+
     def close(self, outcome: Outcome) -> None:
         self.pump.remove(self._listen)  # the score screen reads its own keys
         if self.screenshot_dir and self._pending_shots:
-            os.makedirs(self.screenshot_dir, exist_ok=True)
-            for t, surf in self._pending_shots:
-                name = os.path.join(
-                    self.screenshot_dir, f"{getattr(self.scene, 'name', 'scene')}_t{t:06.2f}.png"
-                )
-                self._pygame.image.save(surf, name)
-                self.saved.append(name)
+            shots, self._pending_shots = self._pending_shots, []
+            self._save_shots(shots)
         self._pending_shots = []
         if not self.show_score or not self.window.open:
             return

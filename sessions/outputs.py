@@ -107,9 +107,11 @@ class Outputs:
     (never written over)."""
 
     def __init__(self, writer: str | None, *, force: bool = False,
-                 inputs: Iterable[str | Path] = ()) -> None:
+                 inputs: Iterable[str | Path] = (),
+                 hint: str = "use --force to replace it") -> None:
         self.writer = writer
         self.force = force
+        self.hint = hint
         self.inputs = [Path(p) for p in inputs]
 
     # ------------------------------------------------------------------ the rule
@@ -144,7 +146,7 @@ class Outputs:
         if self.writer is None:
             raise UsageError(f"{p}: already exists (use --force to overwrite)")
         raise UsageError(f"{p}: already exists and is not an unchanged lrsim {self.writer} "
-                         "(use --force to replace it)")
+                         f"({self.hint})")
 
     def wrote(self, p: Path) -> bool:
         """Whether ``p`` is, byte for byte, what this writer last wrote there."""

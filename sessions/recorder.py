@@ -94,12 +94,17 @@ class Recorder(SinkBase):
         self.queue_max = 0
         self.stalls = 0
         self.closed = False
+        self._good_end = 0  # the end of the last whole record on disk
+        self._ticks_written = 0
+        self._footer_saved = True
 
     # ------------------------------------------------------------------ sink hooks
     def start(self, run: RunInfo) -> None:
         check_new_recording(self.path)
         try:
-            f = open(self.path, "xb")  # exclusive: never overwrite, even in a race
+            # exclusive: never overwrite, even in a race; unbuffered: what a failing disk
+            # took is known to the byte (a full disk must not leave a torn record behind)
+            f = open(self.path, "xb", buffering=0)
         except FileExistsError:
             raise UsageError(
                 f"{self.path}: already exists; a recording is never overwritten"
@@ -110,15 +115,17 @@ class Recorder(SinkBase):
         header = make_header(run)
         header["run"].update(self.meta)
         try:
-            f.write(packb(header))
-            f.flush()
+            _write_all(f, packb(header))
             os.fsync(f.fileno())
         except OSError as exc:  # a full or failing disk before the first tick: say so
             f.close()
             self._file = None
+            with contextlib.suppress(OSError):
+                self.path.unlink()  # ours, and holds not even a whole header
             raise UsageError(f"{self.path}: cannot write: {exc.strerror or exc}") from None
         fsync_dir(self.path.parent)
-        self.bytes_written = f.tell()
+        self.bytes_written = self._good_end = f.tell()
+        self._ticks_written = 0
         self._cols = [(name, ch.INDEX[name]) for name in run.channels]
         self._col_index = np.array([i for _, i in self._cols])
         self._index = 0
@@ -175,6 +182,7 @@ class Recorder(SinkBase):
             self._close(outcome)
 
     def _close(self, outcome: Outcome) -> None:
+        footer = None
         try:
             footer = {
                 "kind": "footer",
@@ -191,9 +199,41 @@ class Recorder(SinkBase):
             self._wake.set()
             if self._thread is not None:
                 self._thread.join()
+            if self._error is not None:
+                self._salvage(footer)
             self._file.close()
         if self._error is not None:
-            raise UsageError(f"{self.path}: recording failed: {self._error}")
+            err = self._error
+            what = err.strerror or str(err) if isinstance(err, OSError) else str(err)
+            raise UsageError(f"{self.path}: recording failed: {what}; the file keeps "
+                             f"{self._ticks_written} ticks"
+                             + ("" if self._footer_saved else " (no room for the footer)"))
+
+    def _salvage(self, footer: dict | None) -> None:
+        """After a failed write (a full disk): cut the torn record off, then write the footer
+        of what the file holds, if there is room for it (else the file ends after its last
+        whole block, which the reader keeps)."""
+        f = self._file
+        self._footer_saved = False
+        try:
+            os.ftruncate(f.fileno(), self._good_end)
+            f.seek(self._good_end)
+        except OSError:
+            return
+        if footer is None:
+            return
+        err = self._error
+        what = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
+        footer = {**footer, "ticks": self._ticks_written, "complete": False,
+                  "reason": f"recording failed: {what}"}
+        try:
+            _write_all(f, packb(footer))
+            os.fsync(f.fileno())
+            self._footer_saved = True
+        except OSError:
+            with contextlib.suppress(OSError):
+                os.ftruncate(f.fileno(), self._good_end)
+                os.fsync(f.fileno())
 
     # ------------------------------------------------------------------ internals
     def _put(self, item: object) -> None:
@@ -250,14 +290,15 @@ class Recorder(SinkBase):
                     if self._error is not None:
                         continue
                     data = self._encode(it)
-                    f.write(data)
+                    _write_all(f, data)
                     self.bytes_written += len(data)
+                    self._good_end += len(data)
                     if isinstance(it, tuple):
                         self.blocks_written += 1
+                        self._ticks_written = it[2] + it[4]
                 with self._drained:
                     self._drained.notify_all()
                 if self._error is None:
-                    f.flush()
                     t = time.perf_counter()
                     os.fsync(f.fileno())
                     dt = time.perf_counter() - t
@@ -268,6 +309,16 @@ class Recorder(SinkBase):
                 self._error = exc
                 with self._drained:
                     self._drained.notify_all()
+
+
+def _write_all(f, data: bytes) -> None:
+    """Write all of ``data`` to the unbuffered file ``f`` (a raw write may take part)."""
+    view = memoryview(data)
+    while view:
+        n = f.write(view)
+        if not n:
+            raise OSError(f"short write to {getattr(f, 'name', 'the file')}")
+        view = view[n:]
 
 
 @contextlib.contextmanager

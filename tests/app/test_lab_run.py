@@ -52,7 +52,9 @@ def test_scripted_model_run_with_scene_and_screenshots(tmp_path):
     assert t["render_frames"] >= 75  # every tick, or every other if drawing did not fit
     assert t["draw_every"] in (1, 2) and t["render_p99_ms"] > 0
     assert t["window"] == [640, 360] and t["scene"] == "outside"
-    files = sorted(os.listdir(shots))
+    from sessions.outputs import MANIFEST  # lrsim's record of what it wrote there
+
+    files = sorted(f for f in os.listdir(shots) if f != MANIFEST)
     assert files == ["outside_t000.50.png", "outside_t001.20.png"]
     # each screenshot is, pixel for pixel, the scene drawn from the recorded frame of its
     # tick (the picture the subject saw at that moment)

@@ -111,7 +111,10 @@ def test_reproduce_all_writes_every_figure_and_an_index(tmp_path, capsys):
     for stem in ("fig1", "fig6", "fig8", "fig9", "fig12"):
         assert f"{stem}.png" in listed and any(f.startswith(stem) and f.endswith(".csv")
                                                for f in listed), stem
-    assert sorted(listed) == sorted(p.name for p in tmp_path.iterdir() if p.name != "index.md")
+    from sessions.outputs import MANIFEST  # lrsim's record of what it wrote there
+
+    assert sorted(listed) == sorted(p.name for p in tmp_path.iterdir()
+                                    if p.name not in ("index.md", MANIFEST))
     assert "34.6 kt" in index and "std over one period 3.994 deg" in index
     assert "RLFF: ARX(5,5)" in index and "lrsim reproduce fig9 --out DIR --runs 2" in index
     rows = (tmp_path / "fig9_vaf.csv").read_text().splitlines()

@@ -105,7 +105,9 @@ def test_replay_at_speed_20_draws_the_time_bar_and_saves_screenshots(
     # the replayed physics is the recorded one
     rec = read_run(short_run).footer["metrics"]
     assert out["rms_ey_m"] == rec["rms_ey_m"] and out["max_ey_m"] == rec["max_ey_m"]
-    files = sorted(p.name for p in shots.iterdir())
+    from sessions.outputs import MANIFEST  # lrsim's record of what it wrote there
+
+    files = sorted(p.name for p in shots.iterdir() if p.name != MANIFEST)
     assert files == [f"{scene}_t000.75.png", f"{scene}_t002.50.png"]
     bar = timebar.TimeBar(3.0, (1.0, 2.0), 0.5)
     c = RecordingCanvas(W, H)
