@@ -96,7 +96,11 @@ def check_folder(path: str | Path, what: str = "output folder", *,
     except OSError as exc:
         raise UsageError(f"{out}: cannot create the {what}: {describe_os_error(exc)}") from None
     if not os.access(out, os.W_OK | os.X_OK):
-        raise UsageError(f"{out}: cannot write into this folder (permission denied)")
+        why = "permission denied"
+        with contextlib.suppress(OSError, AttributeError):
+            if os.statvfs(out).f_flag & os.ST_RDONLY:
+                why = "read-only file system"
+        raise UsageError(f"{out}: cannot write into this folder ({why})")
     return out
 
 

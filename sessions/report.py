@@ -970,6 +970,22 @@ def _num(v: Any, fmt: str = ".3f") -> str:
     return format(v, fmt)
 
 
+#: The files every report has (others come per condition), checked before the analysis.
+REPORT_FILES = ("analysis.json", "report.html", "runs.csv", "subjects.csv")
+REPORT_WRITER = "analysis report"
+
+
+def check_report_folder(out: str | Path, *, force: bool = False) -> None:
+    """Before the analysis (it takes seconds): ``out`` can take a report, and none of
+    ``REPORT_FILES`` there is a file lrsim did not write (``sessions.outputs``)."""
+    from sessions.outputs import Outputs, check_folder
+
+    d = check_folder(out)
+    rule = Outputs(REPORT_WRITER, force=force)
+    for name in REPORT_FILES:
+        rule.check(d / name)
+
+
 def write_report(res: dict, out: str | Path, title: str = "lrsim analysis", *,
                  force: bool = False) -> dict[str, Path]:
     """report.html (figures inline), analysis.json and CSV files in folder ``out``:
@@ -980,7 +996,7 @@ def write_report(res: dict, out: str | Path, title: str = "lrsim analysis", *,
     replaced, a file lrsim did not write only with ``force``; all are checked first)."""
     from sessions.outputs import Outputs
 
-    with Outputs("analysis report", force=force).folder(out) as stage:
+    with Outputs(REPORT_WRITER, force=force).folder(out) as stage:
         paths = _write_report_files(res, stage.dir, title)
     return {k: stage.final(p) for k, p in paths.items()}
 

@@ -64,9 +64,9 @@ def main(args: argparse.Namespace) -> int:
         raise UsageError("--na and --nb go together (or leave both to the order rule)")
     if args.max_order < 1:
         raise UsageError("--max-order must be at least 1")
-    from sessions.outputs import check_folder
+    from sessions.report import check_report_folder
 
-    check_folder(args.out)  # a file in the way: before the analysis, not after it
+    check_report_folder(args.out, force=args.force)  # before the analysis, not after it
     runs = load_study(args.folder)
     res = analyze_runs(runs, config_from_args(args), na=args.na, nb=args.nb, nk=args.nk,
                        orders=range(1, args.max_order + 1), rule=args.rule)
