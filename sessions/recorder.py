@@ -28,6 +28,9 @@ from plant.protocols import Outcome, RunAborted, RunInfo, SinkBase
 from sessions.files import fsync_dir
 from sessions.runfile import block_record, make_header, packb, utc_now
 
+#: Bytes kept free for the footer while a run records (a footer is a few KiB).
+FOOTER_RESERVE = 64 * 1024
+
 
 def check_new_recording(path: str | Path) -> Path:
     """A recording is never overwritten: refuse a path that exists, at once (exit 2); and
@@ -97,6 +100,7 @@ class Recorder(SinkBase):
         self._good_end = 0  # the end of the last whole record on disk
         self._ticks_written = 0
         self._footer_saved = True
+        self._reserve: Path | None = None
 
     # ------------------------------------------------------------------ sink hooks
     def start(self, run: RunInfo) -> None:
@@ -135,6 +139,7 @@ class Recorder(SinkBase):
         slots = max(4, min(self._limit, -(-run.timeline.n_ticks // b)) + 2)
         self._ring = np.ones((slots, b, ch.N_CHANNELS))
         self._slots = list(self._ring)  # one view per slot, made once
+        self._make_reserve()
         self._thread = threading.Thread(target=self._writer, name="lrsim-recorder", daemon=True)
         self._thread.start()
 
@@ -201,6 +206,7 @@ class Recorder(SinkBase):
                 self._thread.join()
             if self._error is not None:
                 self._salvage(footer)
+            self._free_reserve()
             self._file.close()
         if self._error is not None:
             err = self._error
@@ -209,12 +215,33 @@ class Recorder(SinkBase):
                              f"{self._ticks_written} ticks"
                              + ("" if self._footer_saved else " (no room for the footer)"))
 
+    def _make_reserve(self) -> None:
+        """Room for the footer on a disk that fills during the run: ``FOOTER_RESERVE`` real
+        bytes in a hidden file beside the recording, given back (deleted) when the footer is
+        written, or when the run ends. No room even for it: the run goes on without."""
+        p = self.path.with_name(f".{self.path.name}.reserve")
+        try:
+            with open(p, "wb", buffering=0) as r:
+                _write_all(r, bytes(FOOTER_RESERVE))
+                os.fsync(r.fileno())
+            self._reserve = p
+        except OSError:
+            with contextlib.suppress(OSError):
+                p.unlink()
+
+    def _free_reserve(self) -> None:
+        if self._reserve is not None:
+            with contextlib.suppress(OSError):
+                self._reserve.unlink()
+            self._reserve = None
+
     def _salvage(self, footer: dict | None) -> None:
-        """After a failed write (a full disk): cut the torn record off, then write the footer
-        of what the file holds, if there is room for it (else the file ends after its last
-        whole block, which the reader keeps)."""
+        """After a failed write (a full disk): cut the torn record off, give back the
+        reserve, then write the footer of what the file holds (if even then there is no
+        room, the file ends after its last whole block, which the reader keeps)."""
         f = self._file
         self._footer_saved = False
+        self._free_reserve()
         try:
             os.ftruncate(f.fileno(), self._good_end)
             f.seek(self._good_end)

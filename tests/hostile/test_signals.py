@@ -1,0 +1,61 @@
+"""Issue 13, finding 4: SIGTERM or SIGHUP during a recording writes the footer, as SIGINT
+does (every catchable ending does), in a real process; the footer is read back."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+from conftest import ROOT
+
+from sessions.runfile import read_run
+
+COMMANDS = {
+    "headless": ["headless", "--realtime", "--duration", "30"],
+    "run": ["run", "--input", "model", "--pilot", "FB", "--duration", "30"],
+}
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP, signal.SIGINT],
+                         ids=lambda s: signal.Signals(s).name)
+@pytest.mark.parametrize("command", list(COMMANDS))
+def test_a_catchable_signal_writes_the_footer(command, sig, tmp_path):
+    rec = tmp_path / "r.lrrun"
+    env = {**os.environ, "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy",
+           "PYTHONPATH": str(ROOT)}
+    # SIGINT reaches a child as Ctrl-C does only if the child does not inherit SIG_IGN
+    proc = subprocess.Popen([sys.executable, "-m", "app", *COMMANDS[command], "--record",
+                             str(rec)], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:  # blocks on disk: the run is flying
+            if rec.exists() and rec.stat().st_size > 20_000:
+                break
+            assert proc.poll() is None, proc.communicate()
+            time.sleep(0.05)
+        else:
+            pytest.fail("the run never reached the disk")
+        proc.send_signal(sig)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert "Traceback" not in err, err
+    data = read_run(rec)
+    assert data.footer is not None, data.notes  # the footer, not a torn file
+    assert not data.complete and data.n_ticks > 100
+    assert data.footer["ticks"] == data.n_ticks
+    if sig == signal.SIGINT:
+        assert data.footer["reason"] == "interrupted" and proc.returncode == 130
+    else:
+        name = signal.Signals(sig).name
+        assert data.footer["reason"] == f"terminated ({name})"
+        assert proc.returncode == 128 + sig
+        assert err.strip().splitlines()[-1] == f"lrsim {command}: terminated ({name})"
