@@ -164,8 +164,11 @@ def curve_path(plot: str | Path | None, folder: str | Path) -> Path:
     if str(plot) == "":
         raise UsageError("--plot: an empty path")
     p = Path(plot)
-    if p.is_dir():
-        return p / CURVE_PNG
+    try:
+        if p.is_dir():
+            return p / CURVE_PNG
+    except OSError as exc:  # a name too long
+        raise UsageError(f"--plot {plot}: {exc.strerror or exc}") from None
     if p.suffix == "":
         return p.with_name(p.name + ".png")
     if p.suffix.lower() != ".png":
