@@ -214,6 +214,7 @@ class Outputs:
         stage = Staging(d)
         try:
             try:
+                shutil.rmtree(stage.dir, ignore_errors=True)  # a stale one of a killed run
                 stage.dir.mkdir()
                 yield stage
                 names = sorted(p.name for p in stage.dir.iterdir())

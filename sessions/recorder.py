@@ -139,7 +139,6 @@ class Recorder(SinkBase):
         slots = max(4, min(self._limit, -(-run.timeline.n_ticks // b)) + 2)
         self._ring = np.ones((slots, b, ch.N_CHANNELS))
         self._slots = list(self._ring)  # one view per slot, made once
-        self._make_reserve()
         self._thread = threading.Thread(target=self._writer, name="lrsim-recorder", daemon=True)
         self._thread.start()
 
@@ -303,6 +302,7 @@ class Recorder(SinkBase):
         (group commit)."""
         f = self._file
         assert f is not None
+        self._make_reserve()  # here, not in start: tick 0 must not wait for its fsync
         q = self._pending
         stop = False
         while not stop:
