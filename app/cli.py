@@ -7,7 +7,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from app.commands.dispatch import optional_module
+from app.commands.dispatch import optional_module, refuse_empty_paths
 from app.errors import USER_ERRORS
 
 #: Subcommands in the order ``--help`` lists them.
@@ -45,6 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
         mod = optional_module(f"app.commands.{name.replace('-', '_')}")
         if mod is not None:
             mod.register(sub)
+    refuse_empty_paths(parser)
     return parser
 
 
@@ -59,9 +60,10 @@ def main(argv: list[str] | None = None) -> int:
     except USER_ERRORS as exc:
         print(f"lrsim {args.command}: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f"lrsim {args.command}: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM/SIGHUP in a run (app.loop)
+        print(f"lrsim {args.command}: {getattr(exc, 'reason', 'interrupted')}",
+              file=sys.stderr)
+        return getattr(exc, "exit_status", 130)
     except BrokenPipeError:
         return 0
 

@@ -28,13 +28,35 @@ from plant.protocols import Outcome, RunAborted, RunInfo, SinkBase
 from sessions.files import fsync_dir
 from sessions.runfile import block_record, make_header, packb, utc_now
 
+#: Bytes kept free for the footer while a run records (a footer is a few KiB).
+FOOTER_RESERVE = 64 * 1024
+
 
 def check_new_recording(path: str | Path) -> Path:
-    """A recording is never overwritten: refuse a path that exists, at once (exit 2)."""
+    """A recording is never overwritten: refuse a path that exists, at once (exit 2); and
+    say what is really wrong with one that cannot be made (a file where a parent folder
+    belongs, a name too long, a folder that cannot be written)."""
+    from sessions.outputs import check_folder, describe_os_error
+
+    if str(path) == "":
+        raise UsageError("--record: an empty path")
     p = Path(path)
-    if p.exists():
-        raise UsageError(f"{p}: already exists; a recording is never overwritten")
+    try:
+        if p.exists() or p.is_symlink():
+            raise UsageError(f"{p}: already exists; a recording is never overwritten")
+    except OSError as exc:
+        raise UsageError(f"{p}: {describe_os_error(exc)}") from None
+    check_folder(p.parent, "recording's folder", target=p)
+    if len(p.name.encode()) > _name_max(p.parent):
+        raise UsageError(f"{p}: file name too long ({len(p.name.encode())} bytes)")
     return p
+
+
+def _name_max(folder: Path) -> int:
+    try:
+        return os.pathconf(folder, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        return 255
 
 
 class Recorder(SinkBase):
@@ -75,12 +97,18 @@ class Recorder(SinkBase):
         self.queue_max = 0
         self.stalls = 0
         self.closed = False
+        self._good_end = 0  # the end of the last whole record on disk
+        self._ticks_written = 0
+        self._footer_saved = True
+        self._reserve: Path | None = None
 
     # ------------------------------------------------------------------ sink hooks
     def start(self, run: RunInfo) -> None:
+        check_new_recording(self.path)
         try:
-            self.path.parent.mkdir(parents=True, exist_ok=True)
-            f = open(self.path, "xb")  # exclusive: never overwrite, even in a race
+            # exclusive: never overwrite, even in a race; unbuffered: what a failing disk
+            # took is known to the byte (a full disk must not leave a torn record behind)
+            f = open(self.path, "xb", buffering=0)
         except FileExistsError:
             raise UsageError(
                 f"{self.path}: already exists; a recording is never overwritten"
@@ -91,15 +119,17 @@ class Recorder(SinkBase):
         header = make_header(run)
         header["run"].update(self.meta)
         try:
-            f.write(packb(header))
-            f.flush()
+            _write_all(f, packb(header))
             os.fsync(f.fileno())
         except OSError as exc:  # a full or failing disk before the first tick: say so
             f.close()
             self._file = None
+            with contextlib.suppress(OSError):
+                self.path.unlink()  # ours, and holds not even a whole header
             raise UsageError(f"{self.path}: cannot write: {exc.strerror or exc}") from None
         fsync_dir(self.path.parent)
-        self.bytes_written = f.tell()
+        self.bytes_written = self._good_end = f.tell()
+        self._ticks_written = 0
         self._cols = [(name, ch.INDEX[name]) for name in run.channels]
         self._col_index = np.array([i for _, i in self._cols])
         self._index = 0
@@ -156,6 +186,7 @@ class Recorder(SinkBase):
             self._close(outcome)
 
     def _close(self, outcome: Outcome) -> None:
+        footer = None
         try:
             footer = {
                 "kind": "footer",
@@ -172,9 +203,63 @@ class Recorder(SinkBase):
             self._wake.set()
             if self._thread is not None:
                 self._thread.join()
+            if self._error is not None:
+                self._salvage(footer)
+            self._free_reserve()
             self._file.close()
         if self._error is not None:
-            raise UsageError(f"{self.path}: recording failed: {self._error}")
+            err = self._error
+            what = err.strerror or str(err) if isinstance(err, OSError) else str(err)
+            raise UsageError(f"{self.path}: recording failed: {what}; the file keeps "
+                             f"{self._ticks_written} ticks"
+                             + ("" if self._footer_saved else " (no room for the footer)"))
+
+    def _make_reserve(self) -> None:
+        """Room for the footer on a disk that fills during the run: ``FOOTER_RESERVE`` real
+        bytes in a hidden file beside the recording, given back (deleted) when the footer is
+        written, or when the run ends. No room even for it: the run goes on without."""
+        p = self.path.with_name(f".{self.path.name}.reserve")
+        try:
+            with open(p, "wb", buffering=0) as r:
+                _write_all(r, bytes(FOOTER_RESERVE))
+                os.fsync(r.fileno())
+            self._reserve = p
+        except OSError:
+            with contextlib.suppress(OSError):
+                p.unlink()
+
+    def _free_reserve(self) -> None:
+        if self._reserve is not None:
+            with contextlib.suppress(OSError):
+                self._reserve.unlink()
+            self._reserve = None
+
+    def _salvage(self, footer: dict | None) -> None:
+        """After a failed write (a full disk): cut the torn record off, give back the
+        reserve, then write the footer of what the file holds (if even then there is no
+        room, the file ends after its last whole block, which the reader keeps)."""
+        f = self._file
+        self._footer_saved = False
+        self._free_reserve()
+        try:
+            os.ftruncate(f.fileno(), self._good_end)
+            f.seek(self._good_end)
+        except OSError:
+            return
+        if footer is None:
+            return
+        err = self._error
+        what = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
+        footer = {**footer, "ticks": self._ticks_written, "complete": False,
+                  "reason": f"recording failed: {what}"}
+        try:
+            _write_all(f, packb(footer))
+            os.fsync(f.fileno())
+            self._footer_saved = True
+        except OSError:
+            with contextlib.suppress(OSError):
+                os.ftruncate(f.fileno(), self._good_end)
+                os.fsync(f.fileno())
 
     # ------------------------------------------------------------------ internals
     def _put(self, item: object) -> None:
@@ -217,6 +302,7 @@ class Recorder(SinkBase):
         (group commit)."""
         f = self._file
         assert f is not None
+        self._make_reserve()  # here, not in start: tick 0 must not wait for its fsync
         q = self._pending
         stop = False
         while not stop:
@@ -231,14 +317,15 @@ class Recorder(SinkBase):
                     if self._error is not None:
                         continue
                     data = self._encode(it)
-                    f.write(data)
+                    _write_all(f, data)
                     self.bytes_written += len(data)
+                    self._good_end += len(data)
                     if isinstance(it, tuple):
                         self.blocks_written += 1
+                        self._ticks_written = it[2] + it[4]
                 with self._drained:
                     self._drained.notify_all()
                 if self._error is None:
-                    f.flush()
                     t = time.perf_counter()
                     os.fsync(f.fileno())
                     dt = time.perf_counter() - t
@@ -251,21 +338,37 @@ class Recorder(SinkBase):
                     self._drained.notify_all()
 
 
+def _write_all(f, data: bytes) -> None:
+    """Write all of ``data`` to the unbuffered file ``f`` (a raw write may take part)."""
+    view = memoryview(data)
+    while view:
+        n = f.write(view)
+        if not n:
+            raise OSError(f"short write to {getattr(f, 'name', 'the file')}")
+        view = view[n:]
+
+
 @contextlib.contextmanager
 def _sigint_deferred():
-    """Ignore Ctrl-C while the footer is written (main thread only). It is not raised again
-    afterwards: the run is ending anyway, and raising from a sink's close would keep the
-    loop from closing the other sinks."""
+    """Hold Ctrl-C, SIGTERM and SIGHUP while the footer is written (main thread only; a
+    signal that is ignored stays ignored). They are not raised again here: the run is
+    ending anyway, and raising from a sink's close would keep the loop from closing the
+    other sinks (the loop remembers a SIGTERM or SIGHUP of its own)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
     caught: list[int] = []
-    try:
-        old = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
-    except (ValueError, OSError):  # not allowed here (embedded interpreter)
-        yield
-        return
+    old: dict[int, object] = {}
+    for name in ("SIGINT", "SIGTERM", "SIGHUP"):
+        sig = getattr(signal, name, None)
+        if sig is None or signal.getsignal(sig) is signal.SIG_IGN:
+            continue
+        try:
+            old[sig] = signal.signal(sig, lambda signum, frame: caught.append(signum))
+        except (ValueError, OSError):  # not allowed here (embedded interpreter)
+            pass
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, old)
+        for sig, h in old.items():
+            signal.signal(sig, h)

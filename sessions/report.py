@@ -970,15 +970,40 @@ def _num(v: Any, fmt: str = ".3f") -> str:
     return format(v, fmt)
 
 
-def write_report(res: dict, out: str | Path, title: str = "lrsim analysis") -> dict[str, Path]:
+#: The files every report has (others come per condition), checked before the analysis.
+REPORT_FILES = ("analysis.json", "report.html", "runs.csv", "subjects.csv")
+REPORT_WRITER = "analysis report"
+
+
+def check_report_folder(out: str | Path, *, force: bool = False) -> None:
+    """Before the analysis (it takes seconds): ``out`` can take a report, and none of
+    ``REPORT_FILES`` there is a file lrsim did not write (``sessions.outputs``)."""
+    from sessions.outputs import Outputs, check_folder
+
+    d = check_folder(out)
+    rule = Outputs(REPORT_WRITER, force=force)
+    for name in REPORT_FILES:
+        rule.check(d / name)
+
+
+def write_report(res: dict, out: str | Path, title: str = "lrsim analysis", *,
+                 force: bool = False) -> dict[str, Path]:
     """report.html (figures inline), analysis.json and CSV files in folder ``out``:
     runs.csv (one row per run of the study: subject, session, run, kind, condition, verdict,
     scores, ARX fit), subjects.csv (one row per subject and condition), and per condition
-    the numbers of Figs. 14, 15, 17-18."""
+    the numbers of Figs. 14, 15, 17-18. Under the rule of ``sessions.outputs``: written
+    into a staging folder, then each file renamed into ``out`` (an earlier report is
+    replaced, a file lrsim did not write only with ``force``; all are checked first)."""
+    from sessions.outputs import Outputs
+
+    with Outputs(REPORT_WRITER, force=force).folder(out) as stage:
+        paths = _write_report_files(res, stage.dir, title)
+    return {k: stage.final(p) for k, p in paths.items()}
+
+
+def _write_report_files(res: dict, d: Path, title: str) -> dict[str, Path]:
     import matplotlib.pyplot as plt
 
-    d = Path(out)
-    d.mkdir(parents=True, exist_ok=True)
     figs = make_figures(res)
     paths = {"json": d / "analysis.json", "html": d / "report.html"}
     paths["json"].write_text(json.dumps(_clean(res)), encoding="utf-8")

@@ -285,14 +285,11 @@ def simulate_subject(data: Path, sid: str, set_name: str, index: int, protocol, 
 
 def _write_curve(runner) -> None:
     """The session folder's learning curve, as the lab leaves it."""
-    from app.lab_session import CURVE_PNG
-    from sessions.files import atomic_output
-    from sessions.summary import plot_learning_curve, session_rows
+    from sessions.summary import CURVE_PNG, session_rows, write_learning_curve
 
     rows, _ = session_rows(runner.dir)
-    with atomic_output(runner.dir / CURVE_PNG) as tmp:
-        plot_learning_curve(rows, tmp, title=f"sub-{runner.subject} ses-{runner.session:02d} "
-                            "(simulated)")
+    write_learning_curve(rows, runner.dir / CURVE_PNG,
+                         title=f"sub-{runner.subject} ses-{runner.session:02d} (simulated)")
 
 
 def main(args: argparse.Namespace) -> int:
@@ -305,7 +302,9 @@ def main(args: argparse.Namespace) -> int:
     if not 0 <= args.seed <= 1_000_000:
         raise UsageError(f"--seed {args.seed}: must be within 0..1000000")
     protocol = load_protocol(args.protocol, cfg) if args.protocol else Protocol()
-    data = Path(args.data)
+    from sessions.outputs import check_folder
+
+    data = check_folder(args.data, "data folder")
     ids = [f"S{i + 1:02d}" for i in range(len(sets))]
     _check_fresh(data, ids)
     train, meas = _expected_runs(protocol)
