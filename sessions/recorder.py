@@ -26,7 +26,7 @@ from plant.errors import UsageError
 from plant.measures import block_ticks
 from plant.protocols import Outcome, RunAborted, RunInfo, SinkBase
 from sessions.files import fsync_dir
-from sessions.runfile import block_record, make_header, packb, utc_now
+from sessions.runfile import block_record, make_header, pack_header, packb, utc_now
 
 
 def check_new_recording(path: str | Path) -> Path:
@@ -91,7 +91,7 @@ class Recorder(SinkBase):
         header = make_header(run)
         header["run"].update(self.meta)
         try:
-            f.write(packb(header))
+            f.write(pack_header(header))
             f.flush()
             os.fsync(f.fileno())
         except OSError as exc:  # a full or failing disk before the first tick: say so

@@ -35,6 +35,17 @@ SAMPLE = np.dtype("<f8")
 #: What a record starts with when it was written by lrsim: a small map whose first key is
 #: "kind" (fixmap marker, then the fixstr "kind"). The reader resynchronises on it.
 _KIND_KEY = b"\xa4kind"
+#: The header's last key (fixstr "crc32"), its CRC-32 after it (docs/FORMAT.md).
+_CRC_KEY = b"\xa5crc32"
+
+#: What a file may make the reader do (a file is never trusted). A day at 1 kHz of the
+#: plant's 16 channels is 1.1 GB; a header is a few kB; the loop has 16 channels.
+MAX_FILE_BYTES = 2 << 30
+MAX_HEADER_BYTES = 1 << 20
+MAX_CHANNELS = 256
+MAX_RATE_HZ = 100_000.0
+#: Seeds a run can have: what numpy's generators take and msgpack stores as an integer.
+SEED_MAX = 2**64 - 1
 
 
 class RunFileError(UsageError):
@@ -110,6 +121,18 @@ def packb(record: dict) -> bytes:
     return msgpack.packb(record, use_bin_type=True, default=_plain)
 
 
+def pack_header(header: dict) -> bytes:
+    """The header record with ``crc32`` as its last key: the CRC-32 of the record's bytes
+    before that key (docs/FORMAT.md), so that a damaged header is told from a good one and
+    its blocks are read without it."""
+    body = {k: v for k, v in header.items() if k != "crc32"}
+    raw = packb({**body, "crc32": 0})
+    tail = _CRC_KEY + b"\x00"
+    assert raw.endswith(tail)
+    head = raw[: -len(tail)]
+    return head + _CRC_KEY + msgpack.packb(zlib.crc32(head))
+
+
 def make_header(info: Any, created: str | None = None) -> dict:
     """The header record of a run described by the loop's RunInfo."""
     from plant.channels import UNITS
@@ -183,6 +206,9 @@ class RunData:
     damaged: bool = False  # something other than a torn end: skipped bytes, checksum failure
     blocks: int = 0
     bad_ticks: list[tuple[int, int]] = field(default_factory=list)  # [k0, k1) not trusted
+    #: Why the file's own header could not be used (its config and run are then lost and
+    #: ``header`` is rebuilt from the blocks), or None.
+    header_damaged: str | None = None
 
     @property
     def rate_hz(self) -> float:
@@ -211,6 +237,9 @@ class RunData:
         """The run's resolved Config, rebuilt (and validated) from the header."""
         from sessions.config import ConfigError, from_dict
 
+        if self.header_damaged:
+            raise RunFileError(f"{self.path}: the header is damaged ({self.header_damaged}): "
+                               "the run's configuration is lost")
         tree = self.header.get("config")
         if not isinstance(tree, dict):
             raise RunFileError(f"{self.path}: the header has no config")
@@ -259,34 +288,79 @@ def _is_int(v: Any) -> bool:
     return isinstance(v, int) and not isinstance(v, bool)
 
 
-def _check_header(h: Any) -> str | None:
-    if not isinstance(h, dict) or h.get("kind") != "header":
-        return "the first record is not a header"
+def _header_crc_ok(buf: bytes, end: int, h: dict) -> bool | None:
+    """None for a header written before it had a ``crc32`` (it cannot be checked); else
+    whether the CRC-32 of the record's bytes before its last key ``crc32`` matches."""
+    if "crc32" not in h:
+        return None
+    crc = h["crc32"]
+    if not _is_int(crc):
+        return False
+    lo = max(0, end - 16)
+    i = bytes(buf[lo:end]).rfind(_CRC_KEY)
+    if i < 0:
+        return False
+    i += lo
+    return bytes(buf[i + len(_CRC_KEY) : end]) == msgpack.packb(crc) and \
+        zlib.crc32(buf[:i]) == crc
+
+
+def _check_header(h: dict) -> tuple[str | None, bool]:
+    """(problem, fatal): a format or version that is not ours is fatal (another reader's
+    file); anything else wrong is damage, and the blocks are read without it."""
     if h.get("format") != FORMAT:
-        return f"format is {h.get('format')!r}, not {FORMAT!r}"
+        return f"format is {h.get('format')!r}, not {FORMAT!r}", True
     if h.get("version") != VERSION:
-        return f"format version {h.get('version')!r} is not supported (this reader: {VERSION})"
+        return (f"format version {h.get('version')!r} is not supported "
+                f"(this reader: {VERSION})"), True
     rate = h.get("rate_hz")
-    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not rate > 0:
-        return f"rate_hz {rate!r} is not a positive number"
+    if isinstance(rate, bool) or not isinstance(rate, (int, float)) or not \
+            0 < rate <= MAX_RATE_HZ:
+        return f"rate_hz {rate!r} is not a number in (0, {MAX_RATE_HZ:g}]", False
     chans = h.get("channels")
     if not isinstance(chans, dict) or not chans or not all(isinstance(k, str) for k in chans):
-        return "channels is not a mapping of channel names to units"
-    return None
+        return "channels is not a mapping of channel names to units", False
+    if len(chans) > MAX_CHANNELS:
+        return f"it lists {len(chans)} channels (at most {MAX_CHANNELS})", False
+    return None, False
 
 
-def _check_block(r: dict, names: list[str]) -> str | None:
+def _read_header(buf: bytes) -> tuple[dict | None, int, str | None, bool]:
+    """(header, end, problem, fatal) of the file's first record, decoded from at most
+    MAX_HEADER_BYTES. ``problem`` None: a good header ending at ``end``."""
+    head = memoryview(buf)[:MAX_HEADER_BYTES]
+    up = msgpack.Unpacker(raw=False, strict_map_key=False, max_buffer_size=len(head) + 64)
+    up.feed(head)
+    try:
+        h = up.unpack()
+        end = up.tell()
+    except msgpack.OutOfData:
+        if len(buf) > MAX_HEADER_BYTES:
+            return None, 0, f"no header ends within {MAX_HEADER_BYTES} bytes", False
+        return None, 0, f"file ends inside the header (at byte {len(buf)})", False
+    except Exception as exc:  # noqa: BLE001 - any decode failure: the header is damaged
+        return None, 0, f"the header does not decode ({type(exc).__name__})", False
+    if not isinstance(h, dict) or h.get("kind") != "header":
+        return None, 0, "the first record is not a header", False
+    if _header_crc_ok(buf, end, h) is False:
+        return h, end, "the header fails its checksum", False
+    problem, fatal = _check_header(h)
+    return h, end, problem, fatal
+
+
+def _check_block(r: dict) -> str | None:
     for key in ("index", "tick0", "n"):
         if not _is_int(r.get(key)) or r[key] < 0:
             return f"{key} {r.get(key)!r} is not a whole number >= 0"
     data = r.get("data")
-    if not isinstance(data, dict):
-        return "data is not a mapping"
+    if not isinstance(data, dict) or not data:
+        return "data is not a mapping of channels"
+    if len(data) > MAX_CHANNELS:
+        return f"{len(data)} channels (at most {MAX_CHANNELS})"
     want = r["n"] * SAMPLE.itemsize
-    for name in names:
-        b = data.get(name)
-        if not isinstance(b, bytes):
-            return f"channel {name!r} is missing"
+    for name, b in data.items():
+        if not isinstance(name, str) or not isinstance(b, bytes):
+            return f"channel {name!r} is not named bytes"
         if len(b) != want:
             return f"channel {name!r} has {len(b)} bytes, expected {want}"
     return None
@@ -323,43 +397,94 @@ def _resync(buf: bytes, pos: int) -> int | None:
     return None
 
 
-def read_run(path: str | Path) -> RunData:
-    """Read a run file, whole or torn. Raises RunFileError only when there is no readable
-    lrsim header at all; every other problem becomes a note and the data that can be
-    trusted is returned."""
-    p = Path(path)
+def _spans(ticks: list[tuple[int, int]]) -> str:
+    """'a..b, c..d' of [k0, k0 + n) pieces, adjacent ones merged, at most five shown."""
+    merged: list[list[int]] = []
+    for k0, n in sorted(ticks):
+        if merged and k0 <= merged[-1][1]:
+            merged[-1][1] = max(merged[-1][1], k0 + n)
+        else:
+            merged.append([k0, k0 + n])
+    text = ", ".join(f"{a}..{b - 1}" for a, b in merged[:5])
+    return text + (f" and {len(merged) - 5} more" if len(merged) > 5 else "")
+
+
+def _rate_from_t(t: np.ndarray) -> float | None:
+    """The tick rate that channel t (t_k = k * dt) was written with, or None."""
+    k = np.flatnonzero(np.isfinite(t))
+    k = k[k > 0]
+    if not k.size or not t[k[-1]] > 0:
+        return None
+    rate = float(k[-1] / t[k[-1]])
+    for cand in (float(f"{rate:.9g}"), rate):
+        if 0 < cand <= MAX_RATE_HZ and np.allclose(t[k], k / cand, rtol=1e-9, atol=0):
+            return cand
+    return None
+
+
+def _read_bytes(p: Path) -> bytes:
+    """The file's bytes: only a regular file, and at most MAX_FILE_BYTES of it (a device
+    such as /dev/zero would otherwise be read until memory runs out)."""
+    import stat
+
     try:
-        buf = p.read_bytes()
+        st = p.stat()
+        if p.is_dir():
+            raise RunFileError(f"{p}: is a folder, not a run file (give one of its .lrrun "
+                               "files)")
+        if not stat.S_ISREG(st.st_mode):
+            raise RunFileError(f"{p}: not a regular file (a run file is a .lrrun file)")
+        if st.st_size > MAX_FILE_BYTES:
+            raise RunFileError(f"{p}: {st.st_size} bytes, larger than any run file "
+                               f"(at most {MAX_FILE_BYTES})")
+        with open(p, "rb") as f:
+            return f.read(MAX_FILE_BYTES + 1)[:MAX_FILE_BYTES]
     except FileNotFoundError:
         raise RunFileError(f"{p}: no such run file") from None
     except OSError as exc:
         raise RunFileError(f"{p}: cannot read: {exc.strerror or exc}") from None
+
+
+def read_run(path: str | Path) -> RunData:
+    """Read a run file, whole, torn or damaged. Raises RunFileError only when nothing in it
+    can be trusted (no header and no intact block, or another format's header); every other
+    problem becomes a note and the data that can be trusted is returned.
+
+    A damaged header (it fails its checksum, does not decode, or says something impossible)
+    loses the run's configuration and description, not its samples: the blocks carry their
+    own channel names and checksums, the tick rate is recovered from channel t and the
+    measurement start from its event, and the notes say so."""
+    p = Path(path)
+    buf = _read_bytes(p)
     if not buf:
         raise RunFileError(f"{p}: empty file (the run wrote nothing)")
-    try:
-        header, pos = _decode_one(buf, 0)
-    except msgpack.OutOfData:
-        raise RunFileError(f"{p}: file ends inside the header (at byte {len(buf)})") from None
-    except Exception as exc:  # noqa: BLE001 - any decode failure means "not a run file"
-        raise RunFileError(f"{p}: not an lrsim run file ({type(exc).__name__})") from None
-    problem = _check_header(header)
-    if problem:
-        raise RunFileError(f"{p}: not an lrsim run file v{VERSION}: {problem}")
-
-    names = list(header["channels"])
+    header, pos, hdr_problem, fatal = _read_header(buf)
+    if hdr_problem and fatal:
+        raise RunFileError(f"{p}: not an lrsim run file v{VERSION}: {hdr_problem}")
+    if hdr_problem:
+        first = _resync(buf, 0) if header is None else pos
+        if first is None or first >= len(buf):
+            if hdr_problem.startswith("file ends inside the header"):
+                raise RunFileError(f"{p}: {hdr_problem}")
+            raise RunFileError(f"{p}: not an lrsim run file ({hdr_problem}; no block follows)")
+        pos = first
+    first_record = pos
+    names: list[str] | None = None if hdr_problem else list(header["channels"])
     # No tick can lie beyond the run's length, nor beyond what the bytes could hold (8 bytes
     # per sample): tick0 is outside the checksum, and a flipped bit there must not make the
     # reader allocate terabytes of NaN.
     max_ticks = len(buf) // SAMPLE.itemsize
-    n_hdr = header.get("run", {}).get("n_ticks") if isinstance(header.get("run"), dict) else None
+    run_map = header.get("run") if header is not None and not hdr_problem else None
+    n_hdr = run_map.get("n_ticks") if isinstance(run_map, dict) else None
     if _is_int(n_hdr) and 0 <= n_hdr < max_ticks:
         max_ticks = n_hdr
     notes: list[str] = []
     events: list[dict] = []
     footer: dict | None = None
     pieces: list[tuple[int, int, dict]] = []  # (tick0, n, data)
+    seen: list[str] = []  # channel names the blocks hold, in order of first appearance
     bad: list[tuple[int, int]] = []
-    damaged = False
+    damaged = bool(hdr_problem)
     next_tick = 0
     next_index = 0
     end = len(buf)
@@ -385,7 +510,7 @@ def read_run(path: str | Path) -> RunData:
                 damaged = True
                 continue
             elif rec["kind"] == "block":
-                why = _check_block(rec, names)
+                why = _check_block(rec)
                 if not why and rec["tick0"] + rec["n"] > max_ticks:
                     why = f"ticks {rec['tick0']}.. beyond the run's {max_ticks}"
                 if why:
@@ -407,10 +532,8 @@ def read_run(path: str | Path) -> RunData:
                     crc = rec.get("crc32")
                     if _is_int(crc):
                         c = 0
-                        for name in rec["data"]:
-                            b = rec["data"][name]
-                            if isinstance(b, bytes):
-                                c = zlib.crc32(b, c)
+                        for b in rec["data"].values():
+                            c = zlib.crc32(b, c)
                         if c != crc:
                             notes.append(
                                 f"byte {start}: block {rec['index']} (ticks {k0}..{k0 + n - 1})"
@@ -418,6 +541,9 @@ def read_run(path: str | Path) -> RunData:
                             )
                             bad.append((k0, k0 + n))
                             damaged = True
+                    for name in rec["data"]:
+                        if name not in seen and len(seen) < MAX_CHANNELS:
+                            seen.append(name)
                     pieces.append((k0, n, rec["data"]))
                     next_tick = k0 + n
                     next_index = rec["index"] + 1
@@ -450,6 +576,31 @@ def read_run(path: str | Path) -> RunData:
         pos = nxt
         up = None
 
+    if hdr_problem and not pieces:
+        raise RunFileError(f"{p}: not an lrsim run file ({hdr_problem}; no intact block)")
+    if names is None:
+        names = list(seen)
+    else:
+        gone = [c for c in names if c not in seen]
+        extra = [c for c in seen if c not in names]
+        if pieces and gone:
+            notes.append(f"the header lists channel(s) {', '.join(gone)} that no block "
+                         "holds: left out")
+            damaged = True
+            names = [c for c in names if c in seen]
+        if extra:
+            notes.append(f"blocks hold channel(s) {', '.join(extra)} that the header does not "
+                         "list: ignored")
+    missing: dict[str, list[tuple[int, int]]] = {}
+    for k0, n, data in pieces:
+        for name in names:
+            if name not in data:
+                missing.setdefault(name, []).append((k0, n))
+    for name, where in missing.items():
+        notes.append(f"channel {name!r} is missing from {len(where)} block(s), ticks "
+                     f"{_spans(where)} (NaN there)")
+        damaged = True
+
     if footer is None:
         notes.append(f"no footer: the run did not end cleanly ({next_tick} ticks on disk)")
     else:
@@ -463,19 +614,60 @@ def read_run(path: str | Path) -> RunData:
     for name in names:
         arr = np.full(next_tick, np.nan)
         for k0, n, data in pieces:
-            arr[k0 : k0 + n] = np.frombuffer(data[name], dtype=SAMPLE)
+            b = data.get(name)
+            if b is not None:
+                arr[k0 : k0 + n] = np.frombuffer(b, dtype=SAMPLE)
         channels[name] = arr
+    if hdr_problem:
+        header = _recovered_header(p, header, hdr_problem, first_record, channels, events,
+                                   notes)
     complete = bool(footer is not None and footer.get("complete") is True and not damaged)
     return RunData(
         path=str(p), header=header, channels=channels, events=events, footer=footer,
         complete=complete, notes=notes, damaged=damaged, blocks=len(pieces), bad_ticks=bad,
+        header_damaged=hdr_problem,
     )
+
+
+def _recovered_header(p: Path, damaged: dict | None, why: str, first: int,
+                      channels: dict[str, np.ndarray], events: list[dict],
+                      notes: list[str]) -> dict:
+    """The header of a file whose own header is damaged, from what the blocks and events
+    hold: channels and units, the tick rate (channel t), the measurement start (its event).
+    The configuration and the run's description are lost; the first note says so."""
+    from plant.channels import UNITS
+
+    rate = _rate_from_t(channels["t"]) if "t" in channels else None
+    how = "from channel t"
+    if rate is None:
+        r = damaged.get("rate_hz") if isinstance(damaged, dict) else None
+        if isinstance(r, (int, float)) and not isinstance(r, bool) and 0 < r <= MAX_RATE_HZ:
+            rate, how = float(r), "as the damaged header says (unchecked)"
+        else:
+            raise RunFileError(f"{p}: not an lrsim run file ({why}; the tick rate is lost: "
+                               "no block holds channel t)")
+    run: dict[str, Any] = {}
+    starts = [e["tick"] for e in events if e.get("name") == "measurement_start"]
+    if starts:
+        run["measurement_start_tick"] = starts[0]
+    n = len(next(iter(channels.values()))) if channels else 0
+    notes.insert(0, (
+        f"the header (bytes 0..{first - 1}) is damaged ({why}): the run's configuration and "
+        f"description are lost; {n} ticks of {len(channels)} channels recovered from the "
+        f"blocks' own names and checksums, tick rate {rate:g} Hz {how}, measurement start "
+        + (f"tick {starts[0]} from its event" if starts else "unknown (no event)")))
+    return {"kind": "header", "format": FORMAT, "version": VERSION, "rate_hz": rate,
+            "channels": {c: UNITS.get(c, "") for c in channels}, "run": run,
+            "recovered_from_blocks": True}
 
 
 def read_run_file(path) -> RunData:
     """``read_run`` for a command's input: a missing path and any reader failure are one
     ``UsageError`` line naming the file (the analysis and the fit read runs this way)."""
     p = Path(path)
+    if p.is_dir():
+        raise UsageError(f"{p}: is a folder, not a run file (give its .lrrun files, e.g. "
+                         f"{p / '*.lrrun'}; lrsim analyze reads a folder)")
     if not p.is_file():
         raise UsageError(f"{p}: no such run file")
     try:
