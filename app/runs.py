@@ -71,6 +71,9 @@ class RunSpec:
         if not isinstance(self.meta, MappingProxyType):
             object.__setattr__(self, "meta", _frozen(self.meta))
         object.__setattr__(self, "screenshot_times", tuple(self.screenshot_times))
+        from app.commands.common import check_seed
+
+        check_seed(self.seed, "seed")
 
     @property
     def run_duration_s(self) -> float:
@@ -178,10 +181,24 @@ def make_scene(spec: RunSpec, window):
 
 
 def _seed(spec: RunSpec) -> int:
+    """The seed the loop resets the source with; a replay's stick needs none (its header's
+    seed matters only to ``verify``'s model re-simulation)."""
     if spec.input == "replay" and spec.replay is not None:
+        from sessions.runfile import SEED_MAX
+
         seed = spec.replay.run.get("seed")
-        return seed if isinstance(seed, int) and not isinstance(seed, bool) else 0
+        ok = isinstance(seed, int) and not isinstance(seed, bool) and 0 <= seed <= SEED_MAX
+        return seed if ok else 0
     return spec.seed
+
+
+def recorded_seed(data) -> int:
+    """The seed a model-pilot run was recorded with, as its header says; a header whose
+    seed is not one (text, negative, 2**64 or more) is a UsageError: re-simulating it with
+    another seed would report a false difference."""
+    from app.commands.common import check_seed
+
+    return check_seed(data.run.get("seed"), f"{data.path}: the header's seed")
 
 
 def _meta(spec: RunSpec) -> dict:
@@ -358,7 +375,7 @@ def verify(path):
         candidates.append(d)
     r = data.run
     if r.get("input") == "model":
-        seed = r.get("seed") if isinstance(r.get("seed"), int) else 0
+        seed = recorded_seed(data)
         cap2 = FrameCapture(n)
         fly(RunSpec(cfg, input="model", pilot=r.get("pilot"), remnant=bool(r.get("remnant")),
                     seed=seed, duration_s=n / data.rate_hz), sinks=[cap2])

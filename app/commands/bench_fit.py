@@ -17,9 +17,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def measure_fit(args: argparse.Namespace) -> h.Report:
+    from app.commands.common import check_seed
     from app.config import load_config
     from pilot_models.fit import bench_fit
 
+    check_seed(args.seed)
     res = bench_fit(load_config(), args.model, args.seed, repeats=args.repeats,
                     alt_repeats=1)
     lines = [

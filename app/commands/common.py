@@ -25,6 +25,18 @@ def config_from_args(args: argparse.Namespace, **overrides: Any) -> Config:
     return cfg.replace(**changes) if changes else cfg
 
 
+def check_seed(seed: Any, what: str = "--seed") -> int:
+    """A run's seed: a whole number numpy's generators take and a run file stores as an
+    integer (0..2**64 - 1); anything else is a UsageError naming ``what``."""
+    from app.errors import UsageError
+    from sessions.runfile import SEED_MAX
+
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= SEED_MAX:
+        raise UsageError(f"{what} {seed!r}: a seed is a whole number within 0..{SEED_MAX} "
+                         "(2**64 - 1)")
+    return seed
+
+
 def print_json(obj: Any) -> None:
     """One JSON object on one line (the last line of stdout, for scripts)."""
     print(json.dumps(json_safe(obj), separators=(",", ":")))

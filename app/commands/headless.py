@@ -64,6 +64,7 @@ def main(args: argparse.Namespace) -> int:
             "timing.duration_s": args.duration,
         },
     )
+    common.check_seed(args.seed)
     common.check_pilot(cfg, args.pilot)
     if args.pilot is not None:
         cfg = cfg.replace(**{"pilot.model": args.pilot})

@@ -21,6 +21,7 @@ from app.commands.common import (
     check_lsl_args,
     check_pilot,
     check_rt_priority,
+    check_seed,
     config_from_args,
     screenshot_times,
 )
@@ -125,6 +126,8 @@ def check_args(args: argparse.Namespace) -> None:
 
 def main(args: argparse.Namespace) -> int:
     check_args(args)
+    if args.seed is not None:
+        check_seed(args.seed)
     cfg = config_from_args(
         args,
         **{
