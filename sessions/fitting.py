@@ -48,7 +48,19 @@ def load_fit_run(path: str | Path) -> FitRun:
     frames = run.frames()
     for a, b in run.bad_ticks:  # ticks a damaged file does not vouch for
         frames[a:b] = np.nan
-    return FitRun.from_frames(frames, cfg, name=str(p), start=run.measurement_start_tick)
+    from plant import channels as ch
+    from sessions.intact import intact_span
+
+    span = intact_span([frames[:, ch.INDEX[c]] for c in NEEDED], run.measurement_start_tick,
+                       run.rate_hz)
+    if span.refused:
+        raise UsageError(f"{p}: {span.refused}")
+    if span.note:
+        import sys
+
+        print(f"lrsim fit: warning: {p}: {span.note}", file=sys.stderr)
+    return FitRun.from_frames(frames[span.lo : span.hi], cfg, name=str(p),
+                              start=span.start - span.lo)
 
 
 def parse_fix(items: Sequence[str]) -> dict[str, float]:

@@ -107,15 +107,32 @@ class RunSignals:
     verdict: str | None = None  # the timing verdict, None when none was recorded
     excluded: bool = False  # repeated by the experimenter (session.yaml)
     disturbance_gain: float | None = None  # K_dphi (deg) of the run's recorded config
+    refused: str | None = None  # why the run cannot be identified at all (its window)
 
     @property
     def window(self) -> slice:
         return slice(self.start, self.u.shape[0])
 
+    def span(self):
+        """The samples identification uses (``sessions.intact``): all of them unless some
+        are not finite."""
+        from sessions.intact import intact_span
+
+        return intact_span([self.u, self.f_t, self.e_y], self.start, self.rate_hz)
+
+    def fit_signals(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+        """(u, f_t, e_y, first row) of the fit: the intact span, its window start."""
+        s = self.span()
+        return (self.u[s.lo : s.hi], self.f_t[s.lo : s.hi], self.e_y[s.lo : s.hi],
+                s.start - s.lo)
+
     @property
     def left_out(self) -> str | None:
         """Why the run is left out of everything but the list of left-out runs (and the
         crosses of Fig. 13), or None."""
+        refused = self.refused or self.span().refused
+        if refused:
+            return refused
         if isinstance(self.verdict, str) and self.verdict.strip().lower() == INVALID:
             return "timing verdict invalid"
         if self.excluded:
@@ -129,7 +146,7 @@ class RunSignals:
     def record(self):
         from pilot_models.arx import Record
 
-        return Record(self.u, self.f_t, self.e_y, self.start, 1.0 / self.rate_hz)
+        return Record(*self.fit_signals(), 1.0 / self.rate_hz)
 
 
 def _str(v: Any) -> str | None:
@@ -159,6 +176,14 @@ def load_run(path: str | Path) -> RunSignals:
     rate = float(run.rate_hz)
     start = run.measurement_start_tick
     u = np.asarray(chans["u"], dtype=np.float64)
+    refused = None
+    if run.header_damaged and "measurement_start_tick" not in run.run:
+        refused = ("the header is damaged and no measurement_start event survives: the "
+                   "measurement window is unknown")
+    elif start > u.size:
+        refused = (f"the measurement starts at tick {start}, beyond the run's {u.size} "
+                   "ticks: no window")
+        start = u.size
     t = np.asarray(chans["t"], dtype=np.float64) if "t" in chans else np.arange(u.size) / rate
     info = getattr(run, "run", None)
     info = info if isinstance(info, dict) else {}
@@ -179,6 +204,7 @@ def load_run(path: str | Path) -> RunSignals:
         condition=_str(info.get("condition")) or "",
         verdict=_verdict_of(footer.get("timing")),
         disturbance_gain=_recorded_gain(run.header),
+        refused=refused,
     )
 
 
@@ -220,11 +246,17 @@ def with_recorded_sets(cfg: Config, runs: Sequence[RunSignals]) -> Config:
 
 
 def check_fit_length(run: RunSignals, n_params: int, max_lag: int) -> None:
-    if run.start < max_lag:
-        raise UsageError(f"{run.name}: delays/orders reach {max_lag} ticks before the window")
-    if run.u.shape[0] - run.start <= 2 * n_params + 10:
+    """A run that cannot be fitted (its intact span refused, lags reaching before it, too
+    few samples) -> UsageError naming it."""
+    s = run.span()
+    if run.refused or s.refused:
+        raise UsageError(f"{run.name}: {run.refused or s.refused}")
+    if s.start - s.lo < max_lag:
+        raise UsageError(f"{run.name}: delays/orders reach {max_lag} ticks before the window"
+                         + (f" (its intact part starts at tick {s.lo})" if s.lo else ""))
+    if s.hi - s.start <= 2 * n_params + 10:
         raise UsageError(
-            f"{run.name}: only {max(run.u.shape[0] - run.start, 0)} samples in the measurement "
+            f"{run.name}: only {max(s.hi - s.start, 0)} samples in the measurement "
             f"window, too few to fit {n_params} parameters"
         )
 
@@ -432,7 +464,7 @@ def _ordered(values) -> list:
 
 
 def _row(r: RunSignals) -> dict:
-    m = window_measures(r.e_y[r.window], 0)
+    m = window_measures(r.e_y[r.window], 0, finite_only=True)
     return {
         "name": r.name, "number": r.number, "kind": r.kind, "complete": r.complete,
         "measurement": r.is_measurement,
@@ -440,6 +472,7 @@ def _row(r: RunSignals) -> dict:
         "subject": _subject_of(r), "session": r.session, "condition": r.condition,
         "verdict": r.verdict, "left_out": r.left_out,
         "input": _input_of(r),
+        "fit_note": r.span().note,
     }
 
 
@@ -568,7 +601,8 @@ def _analyze_group(runs, cfg, *, na, nb, nk, orders, nk_max, delay_order, w, rul
         chosen_by = "given"
     fits, models = [], []
     for r, (kf, ke) in zip(meas, table.nk):
-        m = fit_arx(r.u, r.f_t, r.e_y, na, nb, (kf, ke), start=r.start, dt=1.0 / r.rate_hz)
+        u, f_t, e_y, k0 = r.fit_signals()
+        m = fit_arx(u, f_t, e_y, na, nb, (kf, ke), start=k0, dt=1.0 / r.rate_hz)
         d = m.to_dict()
         d["name"] = r.name
         d["subject"] = _subject_of(r)
@@ -620,8 +654,9 @@ def _analyze_group(runs, cfg, *, na, nb, nk, orders, nk_max, delay_order, w, rul
             h_own = h_pooled
         else:
             h_own = np.array([th.arx_responses(fit_arx(
-                meas[i].u, meas[i].f_t, meas[i].e_y, own["na"], own["nb"], table.nk[i],
-                start=meas[i].start, dt=1.0 / meas[i].rate_hz), w)[2] for i in ix]).mean(axis=0)
+                *meas[i].fit_signals()[:3], own["na"], own["nb"], table.nk[i],
+                start=meas[i].fit_signals()[3], dt=1.0 / meas[i].rate_hz), w)[2]
+                for i in ix]).mean(axis=0)
         d_pooled = {m: model_distance(h_pooled, theory[m], w) for m in sets}
         d_own = {m: model_distance(h_own, theory[m], w) for m in sets}
         near_p, near_o = nearest_set(d_pooled), nearest_set(d_own)
@@ -679,7 +714,7 @@ def _subject_performance(runs: Sequence[RunSignals]) -> dict:
     meas = [r for r in ok if r.kind == "measurement"]
 
     def scores(rs):
-        return [window_measures(r.e_y[r.window], 0) for r in rs]
+        return [window_measures(r.e_y[r.window], 0, finite_only=True) for r in rs]
 
     s_ok, s_meas = scores(ok), scores(meas)
     best = min(range(len(ok)), key=lambda i: s_ok[i]["max_ey_m"]) if ok else None

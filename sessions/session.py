@@ -178,8 +178,112 @@ def read_sidecar(path: str | Path) -> dict | None:
     if doc is None:
         return {}
     if not isinstance(doc, dict):
-        raise UsageError(f"{p}: not an lrsim session file (expected a mapping)")
+        raise UsageError(f"{p}: not an lrsim session file (expected a mapping, got "
+                         f"{_kind(doc)})")
+    problem = check_sidecar(doc)
+    if problem:
+        where, msg = problem
+        raise UsageError(f"{p}:{_line_of(p, where)}: {_dotted(where)}: {msg}")
     return doc
+
+
+#: The session.yaml versions this lrsim reads (docs/FORMAT.md, Session folders).
+SIDECAR_VERSIONS = (1,)
+
+
+def _kind(v: Any) -> str:
+    if v is None:
+        return "nothing"
+    return {bool: "true/false", int: "a whole number", float: "a number", str: "text",
+            list: "a list", dict: "a mapping"}.get(type(v), type(v).__name__)
+
+
+def _want(types: tuple) -> str:
+    names = {bool: "true/false", int: "a whole number", float: "a number", str: "text",
+             list: "a list", dict: "a mapping", type(None): "nothing"}
+    return " or ".join(dict.fromkeys(names[t] for t in types if t in names))
+
+
+def _is(v: Any, *types: type) -> bool:
+    if isinstance(v, bool):
+        return bool in types
+    if float in types and isinstance(v, int):
+        return True
+    return isinstance(v, types)
+
+
+_TEXT = (str, type(None))
+_TIME = (str, type(None), __import__("datetime").datetime, __import__("datetime").date)
+_NUM = (float, type(None))
+#: The keys session.yaml holds, and what each may be (unknown keys are left alone: the
+#: format grows by adding).
+_TOP: dict[str, tuple] = {
+    "format": (str,), "version": (int,), "subject": (str, int), "session": (int,),
+    "protocol": (dict,), "protocol_file": _TEXT, "created": _TIME, "updated": _TIME,
+    "status": (str,), "plateau": (dict, type(None)), "runs": (list,), "seed_base": (int,),
+}
+_RUN: dict[str, tuple] = {
+    "run": (int,), "file": (str,), "kind": (str,), "condition": _TEXT, "started": _TIME,
+    "ended": _TIME, "complete": (bool,), "reason": _TEXT, "ticks": (int,), "rms_ey_m": _NUM,
+    "max_ey_m": _NUM, "verdict": _TEXT, "excluded": (bool,), "note": _TEXT,
+    "recovered": (bool,), "timing": (dict, type(None)),
+}
+
+
+def check_sidecar(doc: dict) -> tuple[list, str] | None:
+    """What is wrong with a session.yaml mapping, as (key path, message), or None: its
+    format and version, and the type of every key lrsim reads (a hand-edited file must not
+    make a reader crash or misread it)."""
+    from sessions.runfile import SEED_MAX
+
+    if "format" in doc and doc["format"] != "lrsim-session":
+        return ["format"], f"{doc['format']!r} is not 'lrsim-session'"
+    if "version" in doc and (not _is(doc["version"], int)
+                             or doc["version"] not in SIDECAR_VERSIONS):
+        return ["version"], (f"{doc['version']!r} is not understood (this lrsim "
+                             f"reads version {', '.join(map(str, SIDECAR_VERSIONS))})")
+    for key, types in _TOP.items():
+        if key in doc and not _is(doc[key], *types):
+            return [key], f"expected {_want(types)}, got {_kind(doc[key])} {doc[key]!r}"[:200]
+    if "seed_base" in doc and not 0 <= doc["seed_base"] <= SEED_MAX - 10**6:
+        return ["seed_base"], f"{doc['seed_base']} is not within 0..{SEED_MAX - 10**6}"
+    for i, entry in enumerate(doc.get("runs") or []):
+        if not isinstance(entry, dict):
+            return ["runs", i], f"expected a mapping (one run), got {_kind(entry)} {entry!r}"
+        for key, types in _RUN.items():
+            if key in entry and not _is(entry[key], *types):
+                return ["runs", i, key], (f"expected {_want(types)}, got "
+                                          f"{_kind(entry[key])} {entry[key]!r}"[:200])
+        for key in ("run", "ticks"):
+            if key in entry and entry[key] < 0:
+                return ["runs", i, key], f"{entry[key]} is negative"
+    return None
+
+
+def _dotted(path: list) -> str:
+    return "".join(f"[{k}]" if isinstance(k, int) else (f".{k}" if j else k)
+                   for j, k in enumerate(path))
+
+
+def _line_of(p: Path, path: list) -> int:
+    """The line of the value at ``path`` in the YAML file (1 if it cannot be told)."""
+    try:
+        node = yaml.compose(p.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        return 1
+    for key in path:
+        if isinstance(node, yaml.MappingNode):
+            nxt = next((v for k, v in node.value if getattr(k, "value", None) == str(key)),
+                       None)
+        elif isinstance(node, yaml.SequenceNode) and isinstance(key, int) \
+                and key < len(node.value):
+            nxt = node.value[key]
+        else:
+            nxt = None
+        if nxt is None:
+            break
+        node = nxt
+    return node.start_mark.line + 1 if node is not None else 1
 
 
 def _num(v: Any) -> float | None:

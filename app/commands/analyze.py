@@ -62,7 +62,14 @@ def main(args: argparse.Namespace) -> int:
         raise UsageError("--na and --nb go together (or leave both to the order rule)")
     if args.max_order < 1:
         raise UsageError("--max-order must be at least 1")
+    import sys
+
     runs = load_study(args.folder)
+    for r in runs:
+        for note in [*r.meta.get("notes", []), r.span().note]:
+            if note:
+                print(f"lrsim analyze: warning: {r.meta.get('path', r.name)}: {note}",
+                      file=sys.stderr)
     res = analyze_runs(runs, config_from_args(args), na=args.na, nb=args.nb, nk=args.nk,
                        orders=range(1, args.max_order + 1), rule=args.rule)
     paths = write_report(res, args.out, title=f"lrsim analysis of {args.folder}")
@@ -90,7 +97,7 @@ def main(args: argparse.Namespace) -> int:
             print(f"  ARX n_a={o['chosen']['na']} n_b={o['chosen']['nb']} ({o['rule']}; paper's "
                   f"rule ({o['paper']['na']},{o['paper']['nb']}), plateau rule "
                   f"({o['plateau']['na']},{o['plateau']['nb']})), mean VAF "
-                  f"{g['vaf_mean']:.1f} %")
+                  f"{_mean_vaf(g)}")
             if not o["represents_all"]:
                 print(f"  {o['note']}")
         f6 = g.get("fig6")
@@ -115,6 +122,17 @@ def _group_summary(g: dict) -> dict:
         "represents_all": o.get("represents_all") if o else None,
         "nearest": {s: v.get("nearest_model") for s, v in g.get("subjects", {}).items()},
     }
+
+
+def _mean_vaf(g: dict) -> str:
+    """The mean VAF, or why there is none (a model whose simulated output blows up)."""
+    v = g.get("vaf_mean")
+    if isinstance(v, float) and math.isfinite(v):
+        return f"{v:.1f} %"
+    fits = g.get("fits") or []
+    bad = sum(1 for f in fits if f.get("vaf") is None)
+    return (f"undefined: {bad} of {len(fits)} fitted models blow up when simulated "
+            "(unstable)")
 
 
 def _m(v) -> str:

@@ -51,29 +51,41 @@ def identify_run(run, na: int, nb: int, nk: tuple[int, int] | None) -> dict:
     from pilot_models.arx import NK_MAX, ArxData, choose_delays, fit_arx, max_lag
     from sessions.report import check_fit_length
 
+    u, f_t, e_y, start = run.fit_signals()
     if nk is None:
         check_fit_length(run, na + 2 * nb, max_lag(na, nb, nb, NK_MAX, NK_MAX))
-        d = ArxData(run.u, run.f_t, run.e_y, start=run.start, na_max=na,
+        d = ArxData(u, f_t, e_y, start=start, na_max=na,
                     lags_ft=(0, NK_MAX + nb - 1), lags_ey=(0, NK_MAX + nb - 1),
                     dt=1.0 / run.rate_hz)
         m = choose_delays(d, na, nb).model
     else:
         check_fit_length(run, na + 2 * nb, max_lag(na, nb, nb, *nk))
-        m = fit_arx(run.u, run.f_t, run.e_y, na, nb, nk, start=run.start, dt=1.0 / run.rate_hz)
+        m = fit_arx(u, f_t, e_y, na, nb, nk, start=start, dt=1.0 / run.rate_hz)
     return {
         "file": run.meta.get("path", run.name),
         "na": m.na, "nb": m.nb_ft, "nk_ft": m.nk_ft, "nk_ey": m.nk_ey,
         "a": m.a.tolist(), "b_ft": m.b_ft.tolist(), "b_ey": m.b_ey.tolist(),
         "stderr": m.stderr.tolist(), "vaf": m.vaf, "stable": m.stable,
         "n_samples": m.n_samples, "complete": run.complete,
+        "fit_note": run.span().note,
     }
 
 
 def main(args: argparse.Namespace) -> int:
+    import sys
+
     from app.commands.common import print_json
     from sessions.report import load_run
 
     runs = [load_run(f) for f in args.files]  # every file checked before any fit
+    for r in runs:
+        for note in r.meta.get("notes", []):
+            print(f"lrsim identify: warning: {r.meta.get('path', r.name)}: {note}",
+                  file=sys.stderr)
+        span = r.span()
+        if span.note:
+            print(f"lrsim identify: warning: {r.meta.get('path', r.name)}: {span.note}",
+                  file=sys.stderr)
     rows = [identify_run(r, args.na, args.nb, args.nk) for r in runs]
     if args.json:
         print_json({"runs": rows})
