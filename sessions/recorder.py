@@ -26,7 +26,14 @@ from plant.errors import UsageError
 from plant.measures import block_ticks
 from plant.protocols import Outcome, RunAborted, RunInfo, SinkBase
 from sessions.files import fsync_dir
-from sessions.runfile import block_record, make_header, pack_header, packb, utc_now
+from sessions.runfile import (
+    block_record,
+    header_crc_of,
+    make_header,
+    pack_header,
+    packb,
+    utc_now,
+)
 
 
 def check_new_recording(path: str | Path) -> Path:
@@ -64,6 +71,7 @@ class Recorder(SinkBase):
         self._stopping = False
         self._thread: threading.Thread | None = None
         self._file = None
+        self._header_crc: int | None = None  # each block carries it (another run's: told)
         self._cols: list[tuple[str, int]] = []
         self._index = 0
         self._error: BaseException | None = None
@@ -91,7 +99,9 @@ class Recorder(SinkBase):
         header = make_header(run)
         header["run"].update(self.meta)
         try:
-            f.write(pack_header(header))
+            raw = pack_header(header)
+            self._header_crc = header_crc_of(raw)
+            f.write(raw)
             f.flush()
             os.fsync(f.fileno())
         except OSError as exc:  # a full or failing disk before the first tick: say so
@@ -209,7 +219,7 @@ class Recorder(SinkBase):
             rows = self._ring[slot, :n]
             by_channel = np.ascontiguousarray(rows[:, self._col_index].T, dtype="<f8")
             cols = {name: by_channel[j] for j, (name, _) in enumerate(self._cols)}
-            return packb(block_record(index, k0, cols))
+            return packb(block_record(index, k0, cols, self._header_crc))
         return packb(item)  # an event or the footer
 
     def _writer(self) -> None:

@@ -133,6 +133,12 @@ def pack_header(header: dict) -> bytes:
     return head + _CRC_KEY + msgpack.packb(zlib.crc32(head))
 
 
+def header_crc_of(raw: bytes) -> int:
+    """The crc32 of a header packed by ``pack_header`` (each block carries it as
+    ``header_crc32``: a block spliced in from another run is told apart)."""
+    return int(msgpack.unpackb(raw[raw.rfind(_CRC_KEY) + len(_CRC_KEY) :]))
+
+
 def make_header(info: Any, created: str | None = None) -> dict:
     """The header record of a run described by the loop's RunInfo."""
     from plant.channels import UNITS
@@ -159,10 +165,11 @@ def make_header(info: Any, created: str | None = None) -> dict:
     }
 
 
-def block_record(index: int, tick0: int, columns: dict[str, np.ndarray]) -> dict:
+def block_record(index: int, tick0: int, columns: dict[str, np.ndarray],
+                 header_crc: int | None = None) -> dict:
     """A block record: every channel as n little-endian float64, plus a CRC-32 of the
     channels' bytes concatenated in order (so an altered sample is found, not just a torn
-    record)."""
+    record), and the run's header crc32 (so a block of another run is found)."""
     data = {name: (col if col.dtype == SAMPLE and col.flags.c_contiguous
                    else np.ascontiguousarray(col, dtype=SAMPLE)).tobytes()
             for name, col in columns.items()}
@@ -170,7 +177,10 @@ def block_record(index: int, tick0: int, columns: dict[str, np.ndarray]) -> dict
     crc = 0
     for b in data.values():
         crc = zlib.crc32(b, crc)
-    return {"kind": "block", "index": index, "tick0": tick0, "n": n, "data": data, "crc32": crc}
+    rec = {"kind": "block", "index": index, "tick0": tick0, "n": n, "data": data, "crc32": crc}
+    if header_crc is not None:
+        rec["header_crc32"] = header_crc
+    return rec
 
 
 # --------------------------------------------------------------------------- reading
@@ -485,6 +495,9 @@ def read_run(path: str | Path) -> RunData:
     seen: list[str] = []  # channel names the blocks hold, in order of first appearance
     bad: list[tuple[int, int]] = []
     damaged = bool(hdr_problem)
+    # The run the blocks must belong to: the header's crc32 (blocks written since it exists
+    # carry it); with a damaged header, the first block's.
+    run_crc = header.get("crc32") if header is not None and not hdr_problem else None
     next_tick = 0
     next_index = 0
     end = len(buf)
@@ -513,6 +526,15 @@ def read_run(path: str | Path) -> RunData:
                 why = _check_block(rec)
                 if not why and rec["tick0"] + rec["n"] > max_ticks:
                     why = f"ticks {rec['tick0']}.. beyond the run's {max_ticks}"
+                hc = rec.get("header_crc32")
+                if not why and _is_int(hc) and hdr_problem and run_crc is None:
+                    run_crc = hc
+                if not why and _is_int(hc) and _is_int(run_crc) and hc != run_crc:
+                    notes.append(f"byte {start}: block {rec['index']} (ticks {rec['tick0']}.."
+                                 f"{rec['tick0'] + rec['n'] - 1}) belongs to another run "
+                                 f"(header_crc32 {hc}, this run's {run_crc}), ignored")
+                    damaged = True
+                    continue
                 if why:
                     err = f"a bad block ({why})"
                 else:

@@ -8,7 +8,7 @@ or a session whose sidecar was lost still shows; the sidecar adds kind, exclusio
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from plant.errors import UsageError
@@ -29,6 +29,7 @@ class Row:
     excluded: bool
     note: str
     verdict: str = ""  # the run's timing verdict (ok, degraded, invalid; "" when unknown)
+    warnings: list[str] = field(default_factory=list)  # what the reader found wrong
 
 
 def session_rows(folder: str | Path) -> tuple[list[Row], dict]:
@@ -55,11 +56,14 @@ def session_rows(folder: str | Path) -> tuple[list[Row], dict]:
             data = read_run(p)
         except RunFileError as exc:
             rows.append(Row(num, p.name, entry.get("kind", "?"), entry.get("condition") or "",
-                            math.nan, math.nan, 0, False, bool(entry.get("excluded")), str(exc)))
+                            math.nan, math.nan, 0, False, bool(entry.get("excluded")), str(exc),
+                            warnings=[str(exc)]))
             continue
         m = data.metrics()
         note = "" if data.complete else (
             (data.footer or {}).get("reason") or "torn (no footer)")
+        if data.damaged:
+            note = f"damaged: {data.notes[0]}" if data.notes else "damaged"
         rows.append(Row(
             num, p.name, entry.get("kind") or data.run.get("kind") or "run",
             entry.get("condition") or data.run.get("condition") or "",
@@ -67,6 +71,7 @@ def session_rows(folder: str | Path) -> tuple[list[Row], dict]:
             bool(entry.get("excluded")), note,
             ((data.footer or {}).get("timing") or {}).get("verdict") or entry.get("verdict")
             or "",
+            [f"{p}: {n}" for n in data.notes] if data.damaged else [],
         ))
     return rows, side
 

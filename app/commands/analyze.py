@@ -66,7 +66,9 @@ def main(args: argparse.Namespace) -> int:
 
     runs = load_study(args.folder)
     for r in runs:
-        for note in [*r.meta.get("notes", []), r.span().note]:
+        refused = r.refused or r.span().refused
+        for note in [*r.meta.get("notes", []), r.span().note,
+                     f"left out: {refused}" if refused else None]:
             if note:
                 print(f"lrsim analyze: warning: {r.meta.get('path', r.name)}: {note}",
                       file=sys.stderr)

@@ -17,12 +17,16 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def main(args: argparse.Namespace) -> int:
     import dataclasses
+    import sys
     from pathlib import Path
 
     from app.commands.common import print_json
     from sessions.summary import format_table, plot_learning_curve, session_rows
 
     rows, side = session_rows(args.dir)
+    for r in rows:
+        for w in r.warnings:
+            print(f"lrsim summary: warning: {w}", file=sys.stderr)
     head = ""
     if side:
         head = (f"subject {side.get('subject')}, session {side.get('session')}, "
