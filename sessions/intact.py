@@ -36,7 +36,7 @@ class Span:
     refused: str | None = None
 
 
-def _ranges(bad: np.ndarray) -> str:
+def ranges_text(bad: np.ndarray) -> str:
     idx = np.flatnonzero(bad)
     cuts = np.flatnonzero(np.diff(idx) > 1)
     a = np.concatenate([[idx[0]], idx[cuts + 1]])
@@ -56,7 +56,7 @@ def intact_span(signals: list[np.ndarray], start: int, rate_hz: float) -> Span:
     if good.all():
         return Span(0, start, n)
     window = n - start
-    bad_text = _ranges(~good)
+    bad_text = ranges_text(~good)
     if window <= 0:
         return Span(0, start, n, refused=f"no measurement window (ticks {bad_text} "
                                          "are not finite)")

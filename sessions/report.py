@@ -116,9 +116,20 @@ class RunSignals:
     def span(self):
         """The samples identification uses (``sessions.intact``): all of them unless some
         are not finite."""
+        import dataclasses
+
         from sessions.intact import intact_span
 
-        return intact_span([self.u, self.f_t, self.e_y], self.start, self.rate_hz)
+        s = intact_span([self.u, self.f_t, self.e_y], self.start, self.rate_hz)
+        if not s.refused and s.hi > s.start:
+            for name in ("f_t", "e_y", "u"):
+                x = getattr(self, name)[s.start : s.hi]
+                if np.all(x == x[0]):
+                    return dataclasses.replace(s, refused=(
+                        f"{name} is constant ({x[0]:g}) over the measurement window "
+                        f"(ticks {s.start}..{s.hi - 1}): nothing to identify"
+                        + (" (no reposition in it)" if name == "f_t" else "")))
+        return s
 
     def fit_signals(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
         """(u, f_t, e_y, first row) of the fit: the intact span, its window start."""

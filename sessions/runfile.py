@@ -640,6 +640,21 @@ def read_run(path: str | Path) -> RunData:
             if b is not None:
                 arr[k0 : k0 + n] = np.frombuffer(b, dtype=SAMPLE)
         channels[name] = arr
+    odd = np.zeros(next_tick, dtype=bool)
+    for arr in channels.values():
+        odd |= ~np.isfinite(arr)
+    for a, b in bad:
+        odd[a:b] = False
+    for where in missing.values():
+        for k0, n in where:
+            odd[k0 : k0 + n] = False
+    if odd.any():
+        from sessions.intact import ranges_text
+
+        notes.append(f"ticks {ranges_text(odd)} hold NaN or inf samples under valid checksums "
+                     "(written so; identification leaves them out)")
+    if not hdr_problem:
+        notes[:0] = _header_notes(header, next_tick)
     if hdr_problem:
         header = _recovered_header(p, header, hdr_problem, first_record, channels, events,
                                    notes)
@@ -649,6 +664,26 @@ def read_run(path: str | Path) -> RunData:
         complete=complete, notes=notes, damaged=damaged, blocks=len(pieces), bad_ticks=bad,
         header_damaged=hdr_problem,
     )
+
+
+def _header_notes(h: dict, ticks: int) -> list[str]:
+    """What a good header says that cannot be so (the readers that need it refuse it)."""
+    out = []
+    run = h.get("run")
+    if not isinstance(h.get("config"), dict):
+        out.append("the header's config is not a mapping: the run's configuration is lost")
+    if not isinstance(run, dict):
+        return [*out, "the header's run is not a mapping: the run's description is lost"]
+    seed = run.get("seed")
+    if "seed" in run and not (_is_int(seed) and 0 <= seed <= SEED_MAX):
+        out.append(f"the header's seed {seed!r} is not a seed (0..2**64 - 1)")
+    n = run.get("n_ticks")
+    n = n if _is_int(n) and n >= 0 else ticks
+    k = run.get("measurement_start_tick")
+    if "measurement_start_tick" in run and not (_is_int(k) and 0 <= k <= max(n, ticks)):
+        out.append(f"the header's measurement_start_tick {k!r} is beyond the run's "
+                   f"{max(n, ticks)} ticks")
+    return out
 
 
 def _recovered_header(p: Path, damaged: dict | None, why: str, first: int,

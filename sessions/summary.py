@@ -71,7 +71,7 @@ def session_rows(folder: str | Path) -> tuple[list[Row], dict]:
             bool(entry.get("excluded")), note,
             ((data.footer or {}).get("timing") or {}).get("verdict") or entry.get("verdict")
             or "",
-            [f"{p}: {n}" for n in data.notes] if data.damaged else [],
+            [f"{p}: {n}" for n in data.notes],
         ))
     return rows, side
 
