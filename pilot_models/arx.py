@@ -309,10 +309,15 @@ def _solve_triangular(t: np.ndarray, with_cov: bool = True):
 
 
 class Record:
-    """One run's signals and the first row of the fit (the measurement window's start)."""
+    """One run's signals and the first row of the fit (the measurement window's start).
+
+    ``rows`` (optional, one bool per row start..N-1) keeps only some rows in the fit and the
+    VAF: a run joined from intact stretches around a gap (``sessions.intact``) leaves out
+    the rows whose lags reach across a seam and the run-in after it."""
 
     def __init__(
-        self, u: np.ndarray, f_t: np.ndarray, e_y: np.ndarray, start: int, dt: float = 0.01
+        self, u: np.ndarray, f_t: np.ndarray, e_y: np.ndarray, start: int, dt: float = 0.01,
+        rows: np.ndarray | None = None,
     ) -> None:
         self.u = np.ascontiguousarray(u, dtype=np.float64)
         self.f_t = np.ascontiguousarray(f_t, dtype=np.float64)
@@ -320,15 +325,24 @@ class Record:
         if not (self.u.shape == self.f_t.shape == self.e_y.shape) or self.u.ndim != 1:
             raise ValueError("u, f_t and e_y must be 1-D arrays of equal length")
         self.start = int(start)
-        self.n = self.u.shape[0] - self.start
         self.dt = dt
+        self.rows = None
+        if rows is not None and not np.all(rows):
+            self.rows = np.asarray(rows, dtype=bool)
+            if self.rows.shape != (max(self.u.shape[0] - self.start, 0),):
+                raise ValueError("rows must hold one flag per row start..N-1")
+        self.n = self.u.shape[0] - self.start if self.rows is None else int(self.rows.sum())
+
+    def keep(self, m: np.ndarray) -> np.ndarray:
+        """The rows of a design matrix (or a column) that the fit uses."""
+        return m if self.rows is None else np.asfortranarray(m[self.rows])
 
     def vaf_of(
         self, a: np.ndarray, b_ft: np.ndarray, b_ey: np.ndarray, nk_ft: int, nk_ey: int
     ) -> float:
-        """Eq. 22 over rows start..N-1 of the model simulated from sample 0."""
+        """Eq. 22 over rows start..N-1 (those kept) of the model simulated from sample 0."""
         u_hat = simulate(a, b_ft, b_ey, nk_ft, nk_ey, self.f_t, self.e_y)
-        return vaf(self.u[self.start :], u_hat[self.start :])
+        return vaf(self.keep(self.u[self.start :]), self.keep(u_hat[self.start :]))
 
     def make_model(
         self, na: int, nb_ft: int, nb_ey: int, nk_ft: int, nk_ey: int,
@@ -366,15 +380,17 @@ class ArxData(Record):
         lags_ft: tuple[int, int] = (0, NK_MAX + 7),
         lags_ey: tuple[int, int] = (0, NK_MAX + 7),
         dt: float = 0.01,
+        rows: np.ndarray | None = None,
     ) -> None:
         lag = max(na_max, lags_ft[1], lags_ey[1])
-        super().__init__(u, f_t, e_y, lag if start is None else start, dt)
+        super().__init__(u, f_t, e_y, lag if start is None else start, dt, rows)
         if self.start < lag:
             raise ValueError(f"start {self.start} is before the largest lag {lag}")
         self.na_max = na_max
         self.lags_ft = (int(lags_ft[0]), int(lags_ft[1]))
         self.lags_ey = (int(lags_ey[0]), int(lags_ey[1]))
-        m = design(self.u, self.f_t, self.e_y, na_max, self.lags_ft, self.lags_ey, self.start)
+        m = self.keep(design(self.u, self.f_t, self.e_y, na_max, self.lags_ft, self.lags_ey,
+                             self.start))
         if self.n <= m.shape[1]:
             raise ValueError(f"{self.n} samples are too few for {m.shape[1] - 1} parameters")
         self.r = qr_r(m)
@@ -449,6 +465,7 @@ def fit_arx(
     start: int | None = None,
     dt: float = 0.01,
     with_vaf: bool = True,
+    rows: np.ndarray | None = None,
 ) -> ArxModel:
     """One ARX fit straight from the samples: QR of this model's own ``[Phi | u]``.
 
@@ -461,13 +478,13 @@ def fit_arx(
     if min(na, nb_ft, nb_ey, nk_ft, nk_ey) < 0:
         raise ValueError("orders and delays must be >= 0")
     lag = max_lag(na, nb_ft, nb_ey, nk_ft, nk_ey)
-    rec = Record(u, f_t, e_y, lag if start is None else start, dt)
+    rec = Record(u, f_t, e_y, lag if start is None else start, dt, rows)
     if rec.start < lag:
         raise ValueError(f"start {rec.start} is before the largest lag {lag}")
-    m = design(
+    m = rec.keep(design(
         rec.u, rec.f_t, rec.e_y, na, (nk_ft, nk_ft + nb_ft - 1), (nk_ey, nk_ey + nb_ey - 1),
         rec.start,
-    )
+    ))
     if rec.n <= m.shape[1]:
         raise ValueError(f"{rec.n} samples are too few for {m.shape[1] - 1} parameters")
     theta, rss, inv_gram = _solve_triangular(qr_r(m))
@@ -557,7 +574,7 @@ def choose_delays(
     i, j = choice
     model = fit_arx(  # refit from the samples: the search's big R is less exact
         data.u, data.f_t, data.e_y, na, (nb_ft, nb_ey), (int(ks_ft[i]), int(ks_ey[j])),
-        start=data.start, dt=data.dt,
+        start=data.start, dt=data.dt, rows=data.rows,
     )
     return DelaySearch(model=model, nk_ft=ks_ft, nk_ey=ks_ey, vaf=v, stable=st)
 

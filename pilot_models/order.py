@@ -110,7 +110,7 @@ def prepare(
     return [
         ArxData(
             r.u, r.f_t, r.e_y, start=r.start, na_max=na_max, lags_ft=lags, lags_ey=lags,
-            dt=r.dt,
+            dt=r.dt, rows=r.rows,
         )
         for r in records
     ]
@@ -168,6 +168,7 @@ def order_table(
         d = ArxData(
             rec.u, rec.f_t, rec.e_y, start=rec.start, na_max=na_max,
             lags_ft=(kf, kf + nb_max - 1), lags_ey=(ke, ke + nb_max - 1), dt=rec.dt,
+            rows=rec.rows,
         )
         n_samples[r] = n = d.n
         for j, nb in enumerate(nb_v):

@@ -52,15 +52,15 @@ def load_fit_run(path: str | Path) -> FitRun:
     from sessions.intact import intact_span
 
     span = intact_span([frames[:, ch.INDEX[c]] for c in NEEDED], run.measurement_start_tick,
-                       run.rate_hz)
+                       run.rate_hz, single=True)  # the loop is simulated: one stretch
     if span.refused:
         raise UsageError(f"{p}: {span.refused}")
     if span.note:
         import sys
 
         print(f"lrsim fit: warning: {p}: {span.note}", file=sys.stderr)
-    return FitRun.from_frames(frames[span.lo : span.hi], cfg, name=str(p),
-                              start=span.start - span.lo)
+    lo, first, hi = span.longest()
+    return FitRun.from_frames(frames[lo:hi], cfg, name=str(p), start=first - lo)
 
 
 def parse_fix(items: Sequence[str]) -> dict[str, float]:

@@ -113,29 +113,28 @@ class RunSignals:
     def window(self) -> slice:
         return slice(self.start, self.u.shape[0])
 
-    def span(self):
+    def span(self, lag: int = 0):
         """The samples identification uses (``sessions.intact``): all of them unless some
-        are not finite."""
+        are not finite; refused if one of u, f_t, e_y does not move in them."""
         import dataclasses
 
         from sessions.intact import intact_span
 
-        s = intact_span([self.u, self.f_t, self.e_y], self.start, self.rate_hz)
-        if not s.refused and s.hi > s.start:
+        s = intact_span([self.u, self.f_t, self.e_y], self.start, self.rate_hz, lag=lag)
+        if not s.refused and s.used:
             for name in ("f_t", "e_y", "u"):
-                x = getattr(self, name)[s.start : s.hi]
+                x = np.concatenate([getattr(self, name)[a:b] for _, a, b in s.pieces])
                 if np.all(x == x[0]):
                     return dataclasses.replace(s, refused=(
-                        f"{name} is constant ({x[0]:g}) over the measurement window "
-                        f"(ticks {s.start}..{s.hi - 1}): nothing to identify"
-                        + (" (no reposition in it)" if name == "f_t" else "")))
+                        f"{name} is constant ({x[0]:g}) over the measurement window: nothing "
+                        "to identify" + (" (no reposition in it)" if name == "f_t" else "")))
         return s
 
-    def fit_signals(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
-        """(u, f_t, e_y, first row) of the fit: the intact span, its window start."""
-        s = self.span()
-        return (self.u[s.lo : s.hi], self.f_t[s.lo : s.hi], self.e_y[s.lo : s.hi],
-                s.start - s.lo)
+    def fit_signals(self, lag: int = 0):
+        """(u, f_t, e_y, first row, rows kept or None) of the fit: the intact pieces of
+        the run joined (``sessions.intact.Span.join``)."""
+        (u, f_t, e_y), first, rows = self.span(lag).join(self.u, self.f_t, self.e_y)
+        return u, f_t, e_y, first, rows
 
     @property
     def left_out(self) -> str | None:
@@ -157,7 +156,8 @@ class RunSignals:
     def record(self):
         from pilot_models.arx import Record
 
-        return Record(*self.fit_signals(), 1.0 / self.rate_hz)
+        u, f_t, e_y, first, rows = self.fit_signals()
+        return Record(u, f_t, e_y, first, 1.0 / self.rate_hz, rows)
 
 
 def _str(v: Any) -> str | None:
@@ -257,17 +257,17 @@ def with_recorded_sets(cfg: Config, runs: Sequence[RunSignals]) -> Config:
 
 
 def check_fit_length(run: RunSignals, n_params: int, max_lag: int) -> None:
-    """A run that cannot be fitted (its intact span refused, lags reaching before it, too
+    """A run that cannot be fitted (its window refused, lags reaching before the run, too
     few samples) -> UsageError naming it."""
-    s = run.span()
+    s = run.span(max_lag)
     if run.refused or s.refused:
         raise UsageError(f"{run.name}: {run.refused or s.refused}")
-    if s.start - s.lo < max_lag:
-        raise UsageError(f"{run.name}: delays/orders reach {max_lag} ticks before the window"
-                         + (f" (its intact part starts at tick {s.lo})" if s.lo else ""))
-    if s.hi - s.start <= 2 * n_params + 10:
+    lo, first, _ = s.pieces[0]
+    if first - lo < max_lag:
+        raise UsageError(f"{run.name}: delays/orders reach {max_lag} ticks before the window")
+    if s.used <= 2 * n_params + 10:
         raise UsageError(
-            f"{run.name}: only {max(s.hi - s.start, 0)} samples in the measurement "
+            f"{run.name}: only {s.used} samples in the measurement "
             f"window, too few to fit {n_params} parameters"
         )
 
@@ -612,8 +612,8 @@ def _analyze_group(runs, cfg, *, na, nb, nk, orders, nk_max, delay_order, w, rul
         chosen_by = "given"
     fits, models = [], []
     for r, (kf, ke) in zip(meas, table.nk):
-        u, f_t, e_y, k0 = r.fit_signals()
-        m = fit_arx(u, f_t, e_y, na, nb, (kf, ke), start=k0, dt=1.0 / r.rate_hz)
+        u, f_t, e_y, k0, rows = r.fit_signals()
+        m = fit_arx(u, f_t, e_y, na, nb, (kf, ke), start=k0, dt=1.0 / r.rate_hz, rows=rows)
         d = m.to_dict()
         d["name"] = r.name
         d["subject"] = _subject_of(r)
@@ -664,10 +664,8 @@ def _analyze_group(runs, cfg, *, na, nb, nk, orders, nk_max, delay_order, w, rul
         if (own["na"], own["nb"]) == (na, nb):
             h_own = h_pooled
         else:
-            h_own = np.array([th.arx_responses(fit_arx(
-                *meas[i].fit_signals()[:3], own["na"], own["nb"], table.nk[i],
-                start=meas[i].fit_signals()[3], dt=1.0 / meas[i].rate_hz), w)[2]
-                for i in ix]).mean(axis=0)
+            h_own = np.array([th.arx_responses(_fit_at(
+                meas[i], own["na"], own["nb"], table.nk[i]), w)[2] for i in ix]).mean(axis=0)
         d_pooled = {m: model_distance(h_pooled, theory[m], w) for m in sets}
         d_own = {m: model_distance(h_own, theory[m], w) for m in sets}
         near_p, near_o = nearest_set(d_pooled), nearest_set(d_own)
@@ -711,6 +709,14 @@ def _analyze_group(runs, cfg, *, na, nb, nk, orders, nk_max, delay_order, w, rul
                        "rms_deg are its magnitude and phase parts"),
     }
     return out
+
+
+def _fit_at(r: RunSignals, na: int, nb: int, nk) -> Any:
+    """ARX(na, nb) at delays nk over the run's intact samples."""
+    from pilot_models.arx import fit_arx
+
+    u, f_t, e_y, k0, rows = r.fit_signals()
+    return fit_arx(u, f_t, e_y, na, nb, nk, start=k0, dt=1.0 / r.rate_hz, rows=rows)
 
 
 def _pct(v: float) -> str:

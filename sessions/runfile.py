@@ -407,6 +407,30 @@ def _resync(buf: bytes, pos: int) -> int | None:
     return None
 
 
+def _blocks_run_crc(buf: bytes, pos: int, prefer: Any) -> int | None:
+    """The header_crc32 that most blocks after ``pos`` carry (``prefer`` on a tie), or
+    None when none carries one (files written before it existed)."""
+    from collections import Counter
+
+    key = b"\xacheader_crc32"
+    seen: Counter = Counter()
+    i = buf.find(key, pos)
+    while i != -1 and len(seen) < 1000:
+        up = msgpack.Unpacker()
+        up.feed(buf[i + len(key) : i + len(key) + 9])
+        try:
+            v = up.unpack()
+        except Exception:  # noqa: BLE001 - a damaged value: not counted
+            v = None
+        if _is_int(v):
+            seen[v] += 1
+        i = buf.find(key, i + 1)
+    if not seen:
+        return None
+    top = max(seen.values())
+    return prefer if seen.get(prefer) == top else seen.most_common(1)[0][0]
+
+
 def _spans(ticks: list[tuple[int, int]]) -> str:
     """'a..b, c..d' of [k0, k0 + n) pieces, adjacent ones merged, at most five shown."""
     merged: list[list[int]] = []
@@ -495,9 +519,15 @@ def read_run(path: str | Path) -> RunData:
     seen: list[str] = []  # channel names the blocks hold, in order of first appearance
     bad: list[tuple[int, int]] = []
     damaged = bool(hdr_problem)
-    # The run the blocks must belong to: the header's crc32 (blocks written since it exists
-    # carry it); with a damaged header, the first block's.
-    run_crc = header.get("crc32") if header is not None and not hdr_problem else None
+    # The run the blocks must belong to: the header_crc32 most of them carry (blocks
+    # written since it exists carry their header's crc32); a header that is not the one they
+    # were written with is said so.
+    own = header.get("crc32") if header is not None and not hdr_problem else None
+    run_crc = _blocks_run_crc(buf, pos, own)
+    if _is_int(own) and _is_int(run_crc) and own != run_crc:
+        notes.append(f"the header (crc32 {own}) is not the one the blocks were written with "
+                     f"(their header_crc32 {run_crc}): it was replaced or edited")
+        damaged = True
     next_tick = 0
     next_index = 0
     end = len(buf)
@@ -527,8 +557,6 @@ def read_run(path: str | Path) -> RunData:
                 if not why and rec["tick0"] + rec["n"] > max_ticks:
                     why = f"ticks {rec['tick0']}.. beyond the run's {max_ticks}"
                 hc = rec.get("header_crc32")
-                if not why and _is_int(hc) and hdr_problem and run_crc is None:
-                    run_crc = hc
                 if not why and _is_int(hc) and _is_int(run_crc) and hc != run_crc:
                     notes.append(f"byte {start}: block {rec['index']} (ticks {rec['tick0']}.."
                                  f"{rec['tick0'] + rec['n'] - 1}) belongs to another run "

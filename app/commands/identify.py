@@ -46,28 +46,34 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=main)
 
 
+def _lag(na: int, nb: int, nk: tuple[int, int] | None) -> int:
+    from pilot_models.arx import NK_MAX, max_lag
+
+    return max_lag(na, nb, nb, *((NK_MAX, NK_MAX) if nk is None else nk))
+
+
 def identify_run(run, na: int, nb: int, nk: tuple[int, int] | None) -> dict:
     """The JSON row of one run (``sessions.report.RunSignals``)."""
-    from pilot_models.arx import NK_MAX, ArxData, choose_delays, fit_arx, max_lag
+    from pilot_models.arx import NK_MAX, ArxData, choose_delays, fit_arx
     from sessions.report import check_fit_length
 
-    u, f_t, e_y, start = run.fit_signals()
+    lag = _lag(na, nb, nk)
+    check_fit_length(run, na + 2 * nb, lag)
+    u, f_t, e_y, start, rows = run.fit_signals(lag)
     if nk is None:
-        check_fit_length(run, na + 2 * nb, max_lag(na, nb, nb, NK_MAX, NK_MAX))
         d = ArxData(u, f_t, e_y, start=start, na_max=na,
                     lags_ft=(0, NK_MAX + nb - 1), lags_ey=(0, NK_MAX + nb - 1),
-                    dt=1.0 / run.rate_hz)
+                    dt=1.0 / run.rate_hz, rows=rows)
         m = choose_delays(d, na, nb).model
     else:
-        check_fit_length(run, na + 2 * nb, max_lag(na, nb, nb, *nk))
-        m = fit_arx(u, f_t, e_y, na, nb, nk, start=start, dt=1.0 / run.rate_hz)
+        m = fit_arx(u, f_t, e_y, na, nb, nk, start=start, dt=1.0 / run.rate_hz, rows=rows)
     return {
         "file": run.meta.get("path", run.name),
         "na": m.na, "nb": m.nb_ft, "nk_ft": m.nk_ft, "nk_ey": m.nk_ey,
         "a": m.a.tolist(), "b_ft": m.b_ft.tolist(), "b_ey": m.b_ey.tolist(),
         "stderr": m.stderr.tolist(), "vaf": m.vaf, "stable": m.stable,
         "n_samples": m.n_samples, "complete": run.complete,
-        "fit_note": run.span().note,
+        "fit_note": run.span(lag).note,
     }
 
 
@@ -75,14 +81,16 @@ def main(args: argparse.Namespace) -> int:
     import sys
 
     from app.commands.common import print_json
-    from sessions.report import load_run
+    from sessions.report import check_fit_length, load_run
 
     runs = [load_run(f) for f in args.files]  # every file checked before any fit
+    for r in runs:
+        check_fit_length(r, args.na + 2 * args.nb, _lag(args.na, args.nb, args.nk))
     for r in runs:
         for note in r.meta.get("notes", []):
             print(f"lrsim identify: warning: {r.meta.get('path', r.name)}: {note}",
                   file=sys.stderr)
-        span = r.span()
+        span = r.span(_lag(args.na, args.nb, args.nk))
         if span.note:
             print(f"lrsim identify: warning: {r.meta.get('path', r.name)}: {span.note}",
                   file=sys.stderr)
