@@ -753,7 +753,7 @@ def read_run_file(path) -> RunData:
     if p.is_dir():
         raise UsageError(f"{p}: is a folder, not a run file (give its .lrrun files, e.g. "
                          f"{p / '*.lrrun'}; lrsim analyze reads a folder)")
-    if not p.is_file():
+    if not p.exists():
         raise UsageError(f"{p}: no such run file")
     try:
         return read_run(p)

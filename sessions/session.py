@@ -14,6 +14,7 @@ methods; the keys that call them belong to the display.
 
 from __future__ import annotations
 
+import datetime
 import math
 import re
 from collections.abc import Callable
@@ -213,7 +214,7 @@ def _is(v: Any, *types: type) -> bool:
 
 
 _TEXT = (str, type(None))
-_TIME = (str, type(None), __import__("datetime").datetime, __import__("datetime").date)
+_TIME = (str, type(None), datetime.datetime, datetime.date)
 _NUM = (float, type(None))
 #: The keys session.yaml holds, and what each may be (unknown keys are left alone: the
 #: format grows by adding).
