@@ -73,9 +73,18 @@ def _packb(rec: dict) -> bytes:
     return packb(rec)
 
 
+def pack_header(h: dict) -> bytes:
+    """The header packed as lrsim packs it (with its crc32; before that existed, plainly:
+    so that this corpus also runs against the code before the fix)."""
+    try:
+        from sessions.runfile import pack_header as pack
+    except ImportError:
+        from sessions.runfile import packb as pack
+    return pack(h)
+
+
 def _with_header(recs: list[Rec], raw: bytes, change) -> bytes:
     """The file with its header changed by ``change(header)`` and packed with its CRC."""
-    from sessions.runfile import pack_header
 
     h = dict(recs[0].rec)
     change(h)

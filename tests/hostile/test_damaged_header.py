@@ -15,8 +15,8 @@ import msgpack
 import numpy as np
 import pytest
 
-from sessions.runfile import pack_header, read_run
-from tests.hostile.corpus import _flip, records
+from sessions.runfile import read_run
+from tests.hostile.corpus import _flip, pack_header, records
 from tests.hostile.helpers import lrsim, one_line_error
 
 OLD = Path(__file__).resolve().parents[1] / "fixtures" / "v1_732bcd9_rlff_seed3.lrrun"

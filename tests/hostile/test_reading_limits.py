@@ -13,8 +13,7 @@ import resource
 
 import pytest
 
-from sessions.runfile import MAX_FILE_BYTES, pack_header
-from tests.hostile.corpus import records
+from tests.hostile.corpus import pack_header, records
 from tests.hostile.helpers import lrsim, one_line_error
 
 CAP = 3 << 30
@@ -44,6 +43,8 @@ def test_a_device_is_refused_without_reading_it(tmp_path, cmd):
 
 
 def test_a_file_larger_than_any_run_is_refused_unread(tmp_path):
+    from sessions.runfile import MAX_FILE_BYTES
+
     p = tmp_path / "huge.lrrun"
     with open(p, "wb") as f:
         f.truncate(MAX_FILE_BYTES + 1)  # sparse: no disk, and not read

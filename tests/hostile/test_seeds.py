@@ -7,8 +7,7 @@ from __future__ import annotations
 
 import pytest
 
-from sessions.runfile import pack_header
-from tests.hostile.corpus import records
+from tests.hostile.corpus import pack_header, records
 from tests.hostile.helpers import lrsim, one_line_error
 
 RANGE = "a seed is a whole number within 0..18446744073709551615 (2**64 - 1)"
