@@ -43,6 +43,7 @@ _CRC_KEY = b"\xa5crc32"
 MAX_FILE_BYTES = 2 << 30
 MAX_HEADER_BYTES = 1 << 20
 MAX_CHANNELS = 256
+MAX_HEADER_MAP = 4096  # entries of any map or list in a header (the config's are < 100)
 MAX_RATE_HZ = 100_000.0
 #: Seeds a run can have: what numpy's generators take and msgpack stores as an integer.
 SEED_MAX = 2**64 - 1
@@ -339,7 +340,8 @@ def _read_header(buf: bytes) -> tuple[dict | None, int, str | None, bool]:
     """(header, end, problem, fatal) of the file's first record, decoded from at most
     MAX_HEADER_BYTES. ``problem`` None: a good header ending at ``end``."""
     head = memoryview(buf)[:MAX_HEADER_BYTES]
-    up = msgpack.Unpacker(raw=False, strict_map_key=False, max_buffer_size=len(head) + 64)
+    up = msgpack.Unpacker(raw=False, strict_map_key=False, max_buffer_size=len(head) + 64,
+                          max_map_len=MAX_HEADER_MAP, max_array_len=MAX_HEADER_MAP)
     up.feed(head)
     try:
         h = up.unpack()
@@ -349,6 +351,10 @@ def _read_header(buf: bytes) -> tuple[dict | None, int, str | None, bool]:
             return None, 0, f"no header ends within {MAX_HEADER_BYTES} bytes", False
         return None, 0, f"file ends inside the header (at byte {len(buf)})", False
     except Exception as exc:  # noqa: BLE001 - any decode failure: the header is damaged
+        m = re.match(r"(\d+) exceeds max_(map|array)_len", str(exc))
+        if m:
+            return None, 0, (f"a {'map' if m.group(2) == 'map' else 'list'} of {m.group(1)} "
+                             f"entries in the header (at most {MAX_HEADER_MAP})"), False
         return None, 0, f"the header does not decode ({type(exc).__name__})", False
     if not isinstance(h, dict) or h.get("kind") != "header":
         return None, 0, "the first record is not a header", False

@@ -64,9 +64,7 @@ def test_a_header_with_too_many_channels_keeps_the_blocks(run12, tmp_path, n):
     p.write_bytes(pack_header(h) + raw[recs[0].end :])
     res = _capped("export", p, "--to", "npz", "--out", tmp_path / "x.npz")
     assert res.returncode == 0 and "1200 ticks, 16 channels" in res.stdout, res.stderr
-    why = ("it lists 50000 channels (at most 256)" if n == 50_000
-           else "no header ends within 1048576 bytes")
-    assert f"is damaged ({why})" in res.stderr
+    assert f"is damaged (a map of {n} entries in the header (at most 4096))" in res.stderr
 
 
 def test_a_measurement_start_beyond_the_run(run12, tmp_path):
