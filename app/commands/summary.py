@@ -20,12 +20,16 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def main(args: argparse.Namespace) -> int:
     import dataclasses
+    import sys
 
     from app.commands.common import print_json
     from sessions.summary import curve_path, format_table, session_rows, write_learning_curve
 
     rows, side = session_rows(args.dir)
     target = None if args.no_plot else curve_path(args.plot, args.dir)
+    for r in rows:
+        for w in r.warnings:
+            print(f"lrsim summary: warning: {w}", file=sys.stderr)
     head = ""
     if side:
         head = (f"subject {side.get('subject')}, session {side.get('session')}, "

@@ -14,6 +14,8 @@ from pathlib import Path
 
 import pytest
 
+from tests.hostile.corpus import record
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
@@ -90,3 +92,14 @@ def read_only_dir():
     """A read-only file system (root ignores permission bits; it cannot ignore this)."""
     with mounted_tmpfs("size=64k,ro") as d:
         yield d
+
+
+@pytest.fixture(scope="session")
+def run12(tmp_path_factory) -> Path:
+    """A 12 s RLFF run with remnant (seed 3), 0.5 s blocks: window 500..1199, a reposition."""
+    return record(tmp_path_factory.mktemp("hostile") / "run12.lrrun", seed=3)
+
+
+@pytest.fixture(scope="session")
+def other12(tmp_path_factory) -> Path:
+    return record(tmp_path_factory.mktemp("hostile") / "other12.lrrun", seed=4)
