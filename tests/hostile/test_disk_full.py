@@ -9,9 +9,9 @@ import json
 import shutil
 
 import pytest
-from conftest import lrsim, refused
 
 from sessions.runfile import read_run
+from tests.hostile.helpers import lrsim, refused
 
 
 def _fill(disk) -> None:

@@ -4,7 +4,8 @@ that names a file or folder; ``--record ""`` recorded nothing and exited 0."""
 from __future__ import annotations
 
 import pytest
-from conftest import lrsim, refused
+
+from tests.hostile.helpers import lrsim, refused
 
 CASES = [
     ("headless", "--duration", "1", "--record", ""),

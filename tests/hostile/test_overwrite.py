@@ -9,9 +9,9 @@ import os
 import shutil
 
 import pytest
-from conftest import digest, free_port, lrsim, refused
 
 from sessions.outputs import MANIFEST
+from tests.hostile.helpers import digest, free_port, lrsim, refused
 
 
 # ------------------------------------------------------------------ finding 1: export

@@ -10,9 +10,9 @@ import sys
 import time
 
 import pytest
-from conftest import ROOT
 
 from sessions.runfile import read_run
+from tests.hostile.helpers import ROOT
 
 COMMANDS = {
     "headless": ["headless", "--realtime", "--duration", "30"],

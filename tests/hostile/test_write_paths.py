@@ -7,7 +7,8 @@ from __future__ import annotations
 import shutil
 
 import pytest
-from conftest import lrsim, refused
+
+from tests.hostile.helpers import lrsim, refused
 
 LONG = "a" * 300
 
