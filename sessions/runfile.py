@@ -499,6 +499,11 @@ def read_run(path: str | Path) -> RunData:
     if not buf:
         raise RunFileError(f"{p}: empty file (the run wrote nothing)")
     header, pos, hdr_problem, fatal = _read_header(buf)
+    if (header is not None and not hdr_problem and "crc32" not in header
+            and _blocks_run_crc(buf, pos, None) is not None):
+        # Blocks that carry header_crc32 were written with a header that ends in its crc32:
+        # a header that decodes without one was cut short by a damaged length, not old.
+        hdr_problem = "the header has no checksum although its blocks carry one: it is damaged"
     if hdr_problem and fatal:
         raise RunFileError(f"{p}: not an lrsim run file v{VERSION}: {hdr_problem}")
     if hdr_problem:
