@@ -28,6 +28,7 @@ from sessions.config import (  # noqa: F401 - the schema, re-exported for the ap
     Target,
     Timing,
     build_dataclass,
+    check_run_config,
     dump_yaml,
     from_dict,
     locate,
@@ -52,4 +53,6 @@ def load_config(path: str | Path | None = None) -> Config:
     tree = parse_located(default_text(), "<defaults>")
     if path is not None:
         tree = merge_located(tree, read_located(path, "config"))
-    return build_dataclass(Config, tree, "")
+    cfg = build_dataclass(Config, tree, "")
+    check_run_config(cfg, tree)
+    return cfg

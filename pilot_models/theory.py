@@ -100,6 +100,61 @@ def theory_for(cfg: PilotConfig, w: np.ndarray, model: str) -> np.ndarray:
     return theory_ft_ey(w, PilotParameters.from_config(cfg, model))
 
 
+def closed_loop_poles(cfg: PilotConfig, model: str | None = None) -> np.ndarray:
+    """The poles (z, at the tick rate) of the model pilot's closed loop with the helicopter,
+    exactly as the loop flies it: Fig. 3 with Eq. 17's elements, the delays as whole ticks,
+    H_nms and the plant discretised for a held u (model_pilot.py, plant/helicopter.py). The
+    target, disturbance and remnant only drive the loop; the stick's clamp is left out (it
+    cannot make an unstable loop stable: it only bounds how fast it diverges).
+
+    State: plant (phi_u, y, y'), H_nms (x, x'), then the delay lines of K_e_y (T_e_y e_y' +
+    e_y), of its derivative and of phi_t - phi (newest first)."""
+    from pilot_models.model_pilot import delay_ticks
+    from plant.lti import second_order, zoh
+
+    p = PilotParameters.from_config(cfg, model)
+    rate = cfg.timing.rate_hz
+    dt = cfg.timing.dt
+    ney = delay_ticks(p.tau_e_y_s, rate, "pilot.tau_e_y_s")
+    nephi = delay_ticks(p.tau_e_phi_s, rate, "pilot.tau_e_phi_s")
+    kcphi, kcy = cfg.helicopter.K_c_phi, cfg.helicopter.K_c_y
+    i_p, i_x, i_a = 0, 3, 5
+    i_ad = i_a + ney
+    i_e = i_ad + ney
+    n = i_e + nephi
+    eye = np.eye(n)
+    phi_u, y, v = eye[i_p], eye[i_p + 1], eye[i_p + 2]
+    a = p.K_e_y * (p.T_e_y_s * -v - y)  # e_y = -y, e_y' = -y' with f_t = 0
+    ad = p.K_e_y * (p.T_e_y_s * -kcy * phi_u - v)  # e_y'' = -K_c_y phi
+    a_del = eye[i_a + ney - 1] if ney else a
+    ad_del = eye[i_ad + ney - 1] if ney else ad
+    e = a_del - phi_u  # phi_t - phi
+    e_del = eye[i_e + nephi - 1] if nephi else e
+    u_c = p.K_t_phi / p.K_c_phi_inverse * ad_del + p.K_e_phi * e_del
+    u = eye[i_x]  # H_nms's output at t_k, then it advances with u_c held
+    m = np.zeros((n, n))
+    an, bn = zoh(*second_order(p.omega_nms, p.zeta_nms)[:2], dt)
+    m[i_x : i_x + 2] = an @ eye[i_x : i_x + 2] + np.outer(bn[:, 0], u_c)
+    ap = np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 1.0], [kcy, 0.0, 0.0]])
+    pd, pb = zoh(ap, np.array([[kcphi], [0.0], [0.0]]), dt)
+    m[i_p : i_p + 3] = pd @ eye[i_p : i_p + 3] + np.outer(pb[:, 0], u)
+    for start, length, newest in ((i_a, ney, a), (i_ad, ney, ad), (i_e, nephi, e)):
+        if length:
+            m[start] = newest
+            m[start + 1 : start + length] = eye[start : start + length - 1]
+    if not np.all(np.isfinite(m)):
+        return np.array([np.inf + 0j])
+    return np.linalg.eigvals(m)
+
+
+def unstable_pole(cfg: PilotConfig, model: str | None = None) -> complex | None:
+    """The closed loop's pole farthest outside the unit circle, or None when it is stable
+    (every |z| < 1: a pole on the circle, an integrator left free, counts as unstable)."""
+    z = closed_loop_poles(cfg, model)
+    worst = z[np.argmax(np.abs(z))]
+    return complex(worst) if abs(worst) >= 1.0 - 1e-12 else None
+
+
 def _poly_z(coef: np.ndarray, zinv: np.ndarray) -> np.ndarray:
     """sum_i coef[i] z^-i at the given z^-1 values (Horner)."""
     out = np.zeros_like(zinv)
@@ -151,6 +206,7 @@ def mismatch(estimate: np.ndarray, theory: np.ndarray) -> tuple[float, float]:
 __all__ = [
     "PilotParameters",
     "arx_responses",
+    "closed_loop_poles",
     "frequency_grid",
     "magnitude_db",
     "mismatch",
@@ -158,4 +214,5 @@ __all__ = [
     "theory_for",
     "theory_ft_ey",
     "theory_parts",
+    "unstable_pole",
 ]

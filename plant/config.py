@@ -24,11 +24,18 @@ def pos() -> dict:
     return rng(0.0, None, lo_open=True)
 
 
+#: Bounds of a run's size (every buffer is sized from them: the recorder's ring, the frames):
+#: a tick rate up to 1 kHz (ten times the paper's) and a run of up to a day, as the CLI's
+#: --duration.
+MAX_RATE_HZ = 1000.0
+MAX_DURATION_S = 24 * 3600.0
+
+
 @dataclass(frozen=True)
 class Timing:
-    rate_hz: float = field(default=100.0, metadata=pos())
-    duration_s: float = field(default=60.0, metadata=pos())
-    measurement_start_s: float = field(default=5.0, metadata=rng(0.0))
+    rate_hz: float = field(default=100.0, metadata=rng(1.0, MAX_RATE_HZ))
+    duration_s: float = field(default=60.0, metadata=rng(0.0, MAX_DURATION_S, lo_open=True))
+    measurement_start_s: float = field(default=5.0, metadata=rng(0.0, MAX_DURATION_S))
     block_s: float = field(default=0.5, metadata=rng(0.0, 1.0, lo_open=True))
 
     @property

@@ -20,9 +20,9 @@ def test_round_trip_through_dict(cfg):
 
 def test_user_file_overrides_one_value(tmp_path):
     f = tmp_path / "u.yaml"
-    f.write_text("pilot:\n  model: FB\n  K_e_y: 0.2\nremnant: {enabled: false}\n")
+    f.write_text("pilot:\n  model: FB\n  K_e_y: 0.12\nremnant: {enabled: false}\n")
     c = load_config(f)
-    assert (c.pilot.model, c.pilot.K_e_y, c.remnant.enabled) == ("FB", 0.2, False)
+    assert (c.pilot.model, c.pilot.K_e_y, c.remnant.enabled) == ("FB", 0.12, False)
     assert c.pilot.K_e_phi == 2.5 and c.pilot.sets["RLFF"].K_t_y == 1.0
 
 
