@@ -402,8 +402,8 @@ def check_run_config(cfg: Config, tree: _Loc) -> None:
     """The rules of a user's config that span sections, each reported at the key the user
     wrote with its file and line: a measurement window inside the run, onsets in order and
     within the run (those the user wrote), the pilot's delays whole ticks at the tick rate,
-    and the model pilot's closed loop stable for every set of ``pilot.sets`` (a set of gains that makes it unstable
-    only flies to 10^7 m, and the identification of such a run means nothing)."""
+    and the model pilot's closed loop stable for every set of ``pilot.sets`` (gains that make
+    it unstable only fly to 10^7 m, and identifying such a run means nothing)."""
     tm, tg = cfg.timing, cfg.target
     if tm.measurement_start_s >= tm.duration_s:
         w, k = _blame(tree, "timing.duration_s", "timing.measurement_start_s")
