@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import typing
 
 from app.commands.dispatch import optional_module
 from app.errors import USER_ERRORS
@@ -32,8 +33,16 @@ COMMANDS = (
 )
 
 
+class Parser(argparse.ArgumentParser):
+    """argparse with a one-line usage error: ``lrsim X: error: ... (lrsim X --help)``
+    instead of the 3-5 line usage block (the subcommands' parsers are of this class too)."""
+
+    def error(self, message: str) -> typing.NoReturn:
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="lrsim",
         description="Helicopter lateral-reposition simulator for manual-control research.",
     )

@@ -99,6 +99,20 @@ def _deliver(listeners: list, k0: int, rows: np.ndarray) -> None:
         raise err
 
 
+#: A run whose |e_y| passes this (8 times the course's 121.92 m: no pilot flies the task so)
+#: or whose state is no longer finite has diverged: it ends there as "diverged" instead of flying on to 10^7 m.
+DIVERGED_EY_M = 1.0e3
+
+
+def _check_diverged(rows: np.ndarray, k0: int, dt: float) -> None:
+    e = rows[:, ch.E_Y]
+    bad = ~(np.abs(e) <= DIVERGED_EY_M)  # NaN counts as diverged
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise RunAborted(f"diverged (|e_y| {abs(e[i]):.3g} m > {DIVERGED_EY_M:g} m at t = "
+                         f"{(k0 + i) * dt:.2f} s)")
+
+
 def run(
     config: Any,
     clock: Clock,
@@ -189,6 +203,9 @@ def run(
             if done % b == 0:
                 delivered = done
                 _deliver(on_block, done - b, rows)
+                _check_diverged(rows, done - b, dt)
+        if done > delivered:
+            _check_diverged(rows[: done - delivered], delivered, dt)
         complete, reason = True, "completed"
     except RunAborted as exc:
         reason = exc.reason

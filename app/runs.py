@@ -419,11 +419,25 @@ def summary(spec: RunSpec, outcome: Outcome) -> dict:
     return out
 
 
+def window_warning(spec: RunSpec) -> str | None:
+    """A run shorter than its run-in has no measurement window (RMS and max|e_y| are null):
+    allowed (a quick trial), but said with the numbers."""
+    start = spec.config.timing.measurement_start_s
+    if spec.run_duration_s <= start:
+        return (f"the run ({spec.run_duration_s:g} s) ends before the measurement window starts "
+                f"(timing.measurement_start_s {start:g} s): RMS(e_y) and max|e_y| are null")
+    return None
+
+
 def print_summary(spec: RunSpec, outcome: Outcome, result: dict, *, as_json: bool,
                   file=None) -> None:
-    """The one printer of a run's result: one JSON line, or a few lines for a person."""
+    """The one printer of a run's result: one JSON line, or a few lines for a person (a
+    warning, e.g. no measurement window, goes to stderr)."""
     from app.commands.common import print_json
 
+    warning = window_warning(spec)
+    if warning:
+        print(f"lrsim: warning: {warning}", file=sys.stderr)
     if as_json:
         print_json(result)
         return

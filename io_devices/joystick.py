@@ -66,7 +66,7 @@ class JoystickSource:
         pygame = init_pygame()
         pygame.event.pump()  # lets SDL notice devices plugged in since the last look
         n = pygame.joystick.get_count()
-        if self.index >= n:
+        if not 0 <= self.index < n:
             seen = ", ".join(f"{d['index']}: {d['name']}" for d in list_joysticks()) or "none"
             raise UsageError(
                 f"--input joystick: no joystick {self.index} (looked for joystick index "
@@ -74,7 +74,7 @@ class JoystickSource:
                 f"`lrsim devices`, or choose --input keyboard/mouse/model"
             )
         joy = pygame.joystick.Joystick(self.index)
-        if self.axis >= joy.get_numaxes():
+        if not 0 <= self.axis < joy.get_numaxes():
             raise UsageError(
                 f"--axis {self.axis}: joystick {self.index} ({joy.get_name()}) has "
                 f"{joy.get_numaxes()} axes (0..{joy.get_numaxes() - 1})"

@@ -16,10 +16,15 @@ import sys
 from app.commands.bench_harness import Bench, Case, Column, Ratio, Report, Table, measure
 
 
+#: The highest Pade order offered: python-control's coefficients divide by zero at 1000, and
+#: the default 5 already follows each delay well past the loop's crossover.
+MAX_PADE = 12
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from app.commands.common import add_config_arg
 
-    p.add_argument("--pade", type=int, default=5, help="Pade order of each delay (5)")
+    p.add_argument("--pade", type=int, default=5, help=f"Pade order of each delay, 1..{MAX_PADE} (5)")
     p.add_argument("--no-startup", action="store_true", help="skip the lrsim headless timing")
     add_config_arg(p)
 
@@ -97,6 +102,10 @@ def measure_core(args: argparse.Namespace) -> Report:
     from pilot_models.model_pilot import ModelPilot, pack_pilot
     from plant.helicopter import pack_plant
 
+    from app.errors import UsageError
+
+    if not 1 <= args.pade <= MAX_PADE:
+        raise UsageError(f"--pade {args.pade}: must be within 1..{MAX_PADE}")
     cfg = config_from_args(args, **{"timing.duration_s": 60.0})
     n = cfg.timing.ticks()
     run_s = n * cfg.timing.dt

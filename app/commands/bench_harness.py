@@ -256,8 +256,9 @@ def check_repeats(spec: Bench, n: int) -> None:
 
     if spec.max_repeats is not None and not 1 <= n <= spec.max_repeats:
         raise UsageError(f"--repeats {n}: must be within 1..{spec.max_repeats}")
-    if n < 1:
-        raise UsageError(f"--repeats {n}: must be >= 1")
+    cap = max(1000, 10 * spec.repeats)  # a bench of 10^9 repeats is a typo, not a measure
+    if not 1 <= n <= cap:
+        raise UsageError(f"--repeats {n}: must be within 1..{cap}")
 
 
 def run(spec: Bench, args: argparse.Namespace) -> int:

@@ -103,12 +103,20 @@ def produce(cfg, out: Path, levels, with_plot: bool = True) -> tuple[dict, list[
     return table, files
 
 
+#: Disturbance levels of one sweep at most (the default is 180: 0.5 deg steps up to 90).
+MAX_LEVELS = 1000
+
+
 def main(args: argparse.Namespace) -> int:
     from app.commands.common import config_from_args, output_dir
     from app.errors import UsageError
 
     if not (0.0 < args.step <= args.max <= 90.0):
         raise UsageError(f"--step {args.step} / --max {args.max}: need 0 < step <= max <= 90")
+    if args.max / args.step > MAX_LEVELS:
+        raise UsageError(f"--step {args.step:g}: {args.max / args.step:.3g} levels up to --max "
+                         f"{args.max:g} is too many (at most {MAX_LEVELS}: --step >= "
+                         f"{args.max / MAX_LEVELS:g})")
     out = output_dir(args.out)
     cfg = config_from_args(args)
     levels = default_levels(args.max, args.step)

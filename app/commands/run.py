@@ -101,6 +101,10 @@ def check_args(args: argparse.Namespace) -> None:
 
     check_rt_priority(args.rt_priority)
     check_lsl_args(args)
+    for opt in ("joystick", "axis"):
+        n = getattr(args, opt)
+        if n is not None and not 0 <= n <= 255:
+            raise UsageError(f"--{opt} {n}: must be within 0..255 (lrsim devices lists them)")
     if args.duration is not None and not (0.0 < args.duration <= 24 * 3600):
         raise UsageError(f"--duration {args.duration}: must be > 0 s and at most a day")
     if args.subject is None:
