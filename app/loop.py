@@ -100,7 +100,8 @@ def _deliver(listeners: list, k0: int, rows: np.ndarray) -> None:
 
 
 #: A run whose |e_y| passes this (8 times the course's 121.92 m: no pilot flies the task so)
-#: or whose state is no longer finite has diverged: it ends there as "diverged" instead of flying on to 10^7 m.
+#: or whose state is no longer finite has diverged: it ends there as "diverged" instead of
+#: flying on to 10^7 m.
 DIVERGED_EY_M = 1.0e3
 
 

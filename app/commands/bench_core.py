@@ -15,7 +15,6 @@ import sys
 
 from app.commands.bench_harness import Bench, Case, Column, Ratio, Report, Table, measure
 
-
 #: The highest Pade order offered: python-control's coefficients divide by zero at 1000, and
 #: the default 5 already follows each delay well past the loop's crossover.
 MAX_PADE = 12
@@ -24,7 +23,8 @@ MAX_PADE = 12
 def add_arguments(p: argparse.ArgumentParser) -> None:
     from app.commands.common import add_config_arg
 
-    p.add_argument("--pade", type=int, default=5, help=f"Pade order of each delay, 1..{MAX_PADE} (5)")
+    p.add_argument("--pade", type=int, default=5,
+                   help=f"Pade order of each delay, 1..{MAX_PADE} (5)")
     p.add_argument("--no-startup", action="store_true", help="skip the lrsim headless timing")
     add_config_arg(p)
 
@@ -97,12 +97,11 @@ def measure_core(args: argparse.Namespace) -> Report:
 
     from app.commands.bench_harness import missing
     from app.commands.common import config_from_args
+    from app.errors import UsageError
     from app.runs import RunSpec, fly
     from pilot_models.batch import disturbance_terms, simulate_kernel
     from pilot_models.model_pilot import ModelPilot, pack_pilot
     from plant.helicopter import pack_plant
-
-    from app.errors import UsageError
 
     if not 1 <= args.pade <= MAX_PADE:
         raise UsageError(f"--pade {args.pade}: must be within 1..{MAX_PADE}")

@@ -104,7 +104,6 @@ def add_scene_arg(p: argparse.ArgumentParser) -> None:
 def screenshot_times(text: str) -> tuple[float, ...]:
     """``--screenshot-at S[,S...]``: run times in seconds."""
     from app.errors import UsageError
-
     from plant.config import MAX_DURATION_S
 
     try:
@@ -113,7 +112,8 @@ def screenshot_times(text: str) -> tuple[float, ...]:
         raise UsageError(f"--screenshot-at {text!r}: give run times in s, e.g. 12,17.5") from None
     for t in times:
         if not 0.0 <= t <= MAX_DURATION_S:  # NaN fails this too
-            raise UsageError(f"--screenshot-at {t:g}: a run time must be within 0..{MAX_DURATION_S:g} s")
+            raise UsageError(
+                f"--screenshot-at {t:g}: a run time must be within 0..{MAX_DURATION_S:g} s")
     if len(times) > 1000:
         raise UsageError(f"--screenshot-at: {len(times)} times is too many (at most 1000)")
     return times
