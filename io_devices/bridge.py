@@ -29,7 +29,7 @@ from typing import IO, Any
 
 from io_devices.bridge_core import AXES, BridgeCore, CoreSettings, TickOut
 from io_devices.bridge_rescue import LastResortFade
-from io_devices.motion_protocol import Rejected, StreamValidator
+from io_devices.motion_protocol import Rejected, StreamValidator, endpoint_error
 from io_devices.platforms import DATAGRAM, make_platform
 from plant.errors import UsageError
 
@@ -119,6 +119,10 @@ class BridgeProcess:
         self.b = b
         self.err = err
         self.max_seconds = max_seconds
+        for ep, what in ((b.endpoint, "bridge.endpoint"), (b.control, "bridge.control")):
+            problem = endpoint_error(ep, bind=True)
+            if problem:
+                raise UsageError(f"{what} {ep}: {problem}")
         if not endpoint_is_local(b.control):
             raise UsageError(f"bridge.control {b.control}: the control socket must be loopback")
         if not endpoint_is_local(b.endpoint) and not curve_dir and not insecure:
@@ -155,6 +159,9 @@ class BridgeProcess:
         self.overruns = 0
         self.io_errors = 0
         self._said_reasons: set[str] = set()
+        self.multipart_frames = 0  # frames of refused multi-frame messages, drained
+        self._reset_said_at = -math.inf  # the operator-reset lines: at most one a second
+        self._resets_unsaid = 0
         self.k = 0
 
     def _open_sockets(self, zmq, curve_dir: str | None) -> None:
@@ -178,12 +185,16 @@ class BridgeProcess:
         ctl.setsockopt(zmq.LINGER, 0)
         ctl.setsockopt(zmq.MAXMSGSIZE, 256)
         self.ctl = ctl
+        self.bound: dict[str, str] = {}
         for sock, ep, what in ((sub, b.endpoint, "bridge.endpoint"), (ctl, b.control,
                                                                        "bridge.control")):
             try:
                 sock.bind(ep)
             except zmq.ZMQError as exc:
                 raise UsageError(f"{what} {ep}: cannot bind: {exc}") from None
+            # what was bound (port 0 or * picks one: the operator must know which)
+            last = sock.getsockopt(zmq.LAST_ENDPOINT)
+            self.bound[what] = last.decode() if isinstance(last, bytes) and last else ep
 
     def _setup_curve(self, zmq, sub, curve_dir: str) -> None:
         import zmq.auth
@@ -220,8 +231,8 @@ class BridgeProcess:
             "kind": "header",
             "version": 1,
             "rate_hz": b.rate_hz,
-            "endpoint": b.endpoint,
-            "control": b.control,
+            "endpoint": self.bound.get("bridge.endpoint", b.endpoint),
+            "control": self.bound.get("bridge.control", b.control),
             "platform": b.platform,
             "curve": self.curve,
             "limits": limits_dict(b),
@@ -285,8 +296,10 @@ class BridgeProcess:
         if self._log:
             self._write(self.header())
         self.say(
-            f"listening on {self.b.endpoint} (CURVE {'on' if self.curve else 'off'}), control "
-            f"{self.b.control}, platform {self.b.platform}, {self.b.rate_hz:g} Hz; state PARKED"
+            f"listening on {self.bound.get('bridge.endpoint', self.b.endpoint)} (CURVE "
+            f"{'on' if self.curve else 'off'}), control "
+            f"{self.bound.get('bridge.control', self.b.control)}, platform {self.b.platform}, "
+            f"{self.b.rate_hz:g} Hz; state PARKED"
         )
         stdin_ok = sys.stdin is not None and sys.stdin.isatty()
         said_stop = False
@@ -352,6 +365,8 @@ class BridgeProcess:
                 core.request_stop()
         if core.stop_requested and not said_stop:  # a signal after the last check
             self.say(f"t={k * dt:.3f} stop requested: fading to neutral, then exiting")
+        if self._resets_unsaid:
+            self.say(f"{self._resets_unsaid} more operator resets not shown")
         self.say(f"t={k * dt:.3f} parked; exiting ({core.state})")
         return 1 if core.state == "FAULT" else 0
 
@@ -488,6 +503,7 @@ class BridgeProcess:
                 "io_errors": self.io_errors,
                 **self._counters(),
                 "reasons": dict(self.validator.reasons),
+                "multipart_frames": self.multipart_frames,
                 **(self.platform.stats() if self.platform else {}),
             }
             if error is not None:
@@ -508,6 +524,17 @@ class BridgeProcess:
             except zmq.Again:
                 break
             self.counts["received"] += 1
+            if sub.getsockopt(zmq.RCVMORE):
+                # the protocol is one frame a message: a multi-frame one is junk as a whole
+                # (never a frame of it taken as a message); its other frames are drained
+                frames = 1
+                while sub.getsockopt(zmq.RCVMORE):
+                    sub.recv(zmq.NOBLOCK, copy=False)
+                    frames += 1
+                self.multipart_frames += frames - 1
+                results.append(self.validator.refuse(
+                    "multipart", f"{frames} frames (the protocol is one frame a message)"))
+                continue
             r = check(data, time.monotonic_ns())
             results.append(r)
         return results
@@ -538,7 +565,7 @@ class BridgeProcess:
             if cmd == "reset":
                 ok, text = self.core.reset()
                 reply = {"ok": ok, "message": text}
-                self.say(f"operator reset: {text}")
+                self._say_reset(text)
             elif cmd == "status":
                 reply = {"ok": True, "tick": self.k, "state": self.core.state,
                          "reason": self.core.reason, "fault": self.core.fault_reason,
@@ -562,7 +589,21 @@ class BridgeProcess:
                 return
             if line in ("r", "reset"):
                 ok, text = self.core.reset()
-                self.say(f"operator reset: {text}")
+                self._say_reset(text)
+
+    def _say_reset(self, text: str) -> None:
+        """An operator reset on stderr, at most one line a second: a local client sending
+        resets in a loop must not flood the operator's terminal (the rest are counted and
+        said with the next line, and at the exit)."""
+        now = time.monotonic()
+        if now - self._reset_said_at < 1.0:
+            self._resets_unsaid += 1
+            return
+        more = (f" ({self._resets_unsaid} more resets in between not shown)"
+                if self._resets_unsaid else "")
+        self._reset_said_at = now
+        self._resets_unsaid = 0
+        self.say(f"operator reset: {text}{more}")
 
     def _counters(self) -> dict[str, Any]:
         v = self.validator

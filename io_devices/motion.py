@@ -157,9 +157,14 @@ class MotionPublisher(SinkBase):
     ) -> None:
         import zmq
 
+        from io_devices.motion_protocol import endpoint_error
+
         self.cfg = cfg
         self.persistent = persistent
         self.endpoint = endpoint or cfg.motion.endpoint
+        problem = endpoint_error(self.endpoint, bind=False)
+        if problem:
+            raise UsageError(f"--motion {self.endpoint}: {problem}")
         self._rates = Rates(cfg)
         self._zmq = zmq
         self.seq = 0

@@ -183,6 +183,12 @@ class StreamValidator:
             self.accepted += 1
         return out
 
+    def refuse(self, reason: str, detail: str) -> Rejected:
+        """Count a message refused before it could be decoded (a multi-frame message)."""
+        self.rejected += 1
+        self.reasons[reason] = self.reasons.get(reason, 0) + 1
+        return Rejected(reason, detail)
+
     def _stream_checks(self, m: Message, now_ns: int) -> Message | Rejected:
         if self.max_age_ns > 0:
             age = now_ns - m.stamp_ns
@@ -205,3 +211,21 @@ class StreamValidator:
         self.last_seq = m.seq
         self.last_valid_ns = now_ns
         return m
+
+
+def endpoint_error(endpoint: str, *, bind: bool) -> str | None:
+    """What is wrong with a ZMQ endpoint's port, or None: ZMQ takes ``tcp://h:99999`` and
+    uses some other port (99999 mod 65536) while every message says :99999. A port must be
+    1..65535; binding may also use ``*`` or 0 (the system picks one, and the bridge says
+    which)."""
+    if not endpoint.startswith("tcp://"):
+        return None
+    rest = endpoint[len("tcp://"):]
+    host, sep, port = rest.rpartition(":")
+    if not sep or not host:
+        return f"expected tcp://HOST:PORT, got {endpoint!r}"
+    if bind and port in ("*", "0"):
+        return None
+    if not port.isdigit() or not 1 <= int(port) <= 65535:
+        return f"port {port!r} is not within 1..65535"
+    return None
