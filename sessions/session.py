@@ -69,19 +69,26 @@ class Condition:
     scene: str = field(default="outside", metadata={"choices": _scenes})
 
 
+#: Runs of one kind in a session at most (a session of 10^20 runs is a typo): the paper's
+#: had 10 measurement runs a condition.
+MAX_RUNS = 1000
+
+
 @dataclass(frozen=True)
 class Training:
     rule: str = field(default="plateau", metadata={"choices": ("plateau", "fixed")})
-    runs: int = field(default=5, metadata={"min": 0})  # fixed: this many; plateau: at least
-    window: int = field(default=5, metadata={"min": 2})  # plateau: the last N runs ...
+    runs: int = field(default=5, metadata={"min": 0, "max": MAX_RUNS})  # fixed: this many;
+    # plateau: at least this many
+    window: int = field(default=5, metadata={"min": 2, "max": MAX_RUNS})  # plateau: last N ...
     tolerance: float = field(default=0.1, metadata={"min": 0.0, "max": 1.0, "lo_open": True})
-    max_runs: int = field(default=40, metadata={"min": 1})  # then the experimenter decides
+    max_runs: int = field(default=40, metadata={"min": 1, "max": MAX_RUNS})  # then the
+    # experimenter decides
     condition: str = ""  # default: the first condition
 
 
 @dataclass(frozen=True)
 class Measurement:
-    runs: int = field(default=10, metadata={"min": 1})  # per condition, in listed order
+    runs: int = field(default=10, metadata={"min": 1, "max": MAX_RUNS})  # per condition
 
 
 @dataclass(frozen=True)
