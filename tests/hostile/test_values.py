@@ -15,7 +15,6 @@ from limited import lrsim
 from app.config import load_config
 from app.runs import RunSpec, fly
 from pilot_models.batch import simulate
-from pilot_models.theory import closed_loop_poles, unstable_pole
 from plant import channels as ch
 from plant.errors import ConfigError
 
@@ -62,6 +61,8 @@ def test_a_short_trial_run_from_the_config_keeps_the_packaged_onsets(tmp_path):
 
 
 def test_the_packaged_sets_are_stable_and_the_pole_is_named(tmp_path):
+    from pilot_models.theory import unstable_pole
+
     cfg = load_config()
     for name in cfg.pilot.sets:
         assert unstable_pole(cfg, name) is None
@@ -77,6 +78,8 @@ def test_the_closed_loop_poles_predict_the_simulated_loop(cfg, key, value):
     clamp out of reach, 1 mm repositions to start it): once they are over, the envelope of e_y
     grows or decays by |z| per tick, as the dominant pole says (within 2e-5 per tick:
     measured 3e-6; 0.185 is 4.7e-4 past the unit circle)."""
+    from pilot_models.theory import closed_loop_poles, unstable_pole
+
     c = cfg.replace(**{key: value, "remnant.enabled": False, "stick.gain": 1e9,
                        "timing.duration_s": 200.0, "disturbance.gain": 0.0,
                        "target.distance_m": 1e-3})
