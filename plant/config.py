@@ -63,7 +63,7 @@ class Target:
 
 @dataclass(frozen=True)
 class Disturbance:
-    gain: float = field(default=4.0, metadata=rng(0.0))
+    gain: float = field(default=4.0, metadata=rng(0.0, 90.0))  # deg, as --disturbance-std
     period_s: float = field(default=55.0, metadata=pos())
     harmonics: tuple[int, ...] = (3, 5, 7, 11, 17, 23, 31, 41, 53, 71, 87)
     amplitudes: tuple[float, ...] = (0.7,) * 4 + (0.07,) * 7

@@ -36,8 +36,9 @@ def measure_identify(args: argparse.Namespace) -> Report:
     from pilot_models.order import order_table
     from plant import channels as ch
 
-    if not (1 <= args.runs <= 200 and 1 <= args.alt_runs):
-        raise UsageError("--runs 1..200, --alt-runs >= 1")
+    if not (1 <= args.runs <= 200 and 1 <= args.alt_runs <= 200):
+        raise UsageError(f"--runs {args.runs} --alt-runs {args.alt_runs}: --runs 1..200, "
+                         "--alt-runs 1..200")
     cfg = load_config()
     k0 = int(round(cfg.timing.measurement_start_s * cfg.timing.rate_hz))
     print(f"simulating {args.runs} LFF runs with remnant (not timed) ...", file=sys.stderr)

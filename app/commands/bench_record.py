@@ -34,8 +34,8 @@ def measure_record(args: argparse.Namespace) -> Report:
     from app.loop import SinkBase
     from app.runs import RunSpec, fly
 
-    if args.realtime_s < 0:
-        raise UsageError("--realtime-s must be >= 0")
+    if not 0 <= args.realtime_s <= 3600:  # NaN fails this too
+        raise UsageError(f"--realtime-s {args.realtime_s}: must be within 0..3600 s")
     cfg = load_config()
     n = cfg.timing.ticks()
 

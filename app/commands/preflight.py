@@ -44,11 +44,11 @@ def _stick(cfg, args, pg) -> list[Check]:
     idx = cfg.input.joystick if args.joystick is None else args.joystick
     axis = cfg.input.axis if args.axis is None else args.axis
     n = pg.joystick.get_count()
-    if idx >= n:
+    if not 0 <= idx < n:
         return [Check("stick", False, f"joystick {idx} not found ({n} joystick(s) seen by SDL)"),
                 Check("centre", False, "no stick to read")]
     js = pg.joystick.Joystick(idx)
-    if axis >= js.get_numaxes():
+    if not 0 <= axis < js.get_numaxes():
         return [Check("stick", False, f"{js.get_name()!r} has {js.get_numaxes()} axes, "
                       f"axis {axis} asked for"),
                 Check("centre", False, "no axis to read")]
@@ -136,9 +136,15 @@ def _display(cfg, pg) -> Check:
 
 
 def main(args: argparse.Namespace) -> int:
-    from app.commands.common import config_from_args, print_json
+    from app.commands.common import check_rt_priority, config_from_args, print_json
+    from app.errors import UsageError
     from io_devices.sdl import init_pygame
 
+    check_rt_priority(args.rt_priority)
+    for opt in ("joystick", "axis"):
+        n = getattr(args, opt)
+        if n is not None and not 0 <= n <= 255:
+            raise UsageError(f"--{opt} {n}: must be within 0..255 (lrsim devices lists them)")
     cfg = config_from_args(args)
     pg = init_pygame()
     checks: list[Check] = []
