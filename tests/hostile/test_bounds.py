@@ -35,6 +35,8 @@ def _config(tmp_path, text: str):
     ("disturbance:\n  harmonics: [" + ", ".join(["3"] * 1001) + "]\n",
      ":2: disturbance.harmonics: 1001 items is too many (at most 1000)"),
     ("pilot:\n  K_e_phi: 1e300\n", ":2: pilot.K_e_phi: 1e+300 is out of range (at most 1e+09"),
+    ("disturbance:\n  gain: 1e5\n", ":2: disturbance.gain: 100000.0 is out of range (must be "
+                                    "<= 90.0)"),
 ])
 def test_config_sizes_are_bounded(tmp_path, text, expected):
     f = _config(tmp_path, text)
@@ -91,6 +93,15 @@ def test_a_protocol_with_1e20_runs_is_bounded(tmp_path):
     (("headless", "--duration", "1e9"), "lrsim headless: --duration 1000000000.0: must be > 0 s "
                                         "and at most a day"),
     (("headless", "--duration", "nan"), "lrsim headless: --duration nan: must be > 0 s"),
+    (("preflight", "--rt-priority", "1000000000000"),
+     "lrsim preflight: --rt-priority 1000000000000: must be within 0..99"),
+    (("preflight", "--joystick", "-5"), "lrsim preflight: --joystick -5: must be within 0..255"),
+    (("bench", "record", "--realtime-s", "nan"),
+     "lrsim bench: --realtime-s nan: must be within 0..3600 s"),
+    (("bench", "record", "--realtime-s", "1e12"),
+     "lrsim bench: --realtime-s 1000000000000.0: must be within 0..3600 s"),
+    (("bench", "identify", "--alt-runs", "1000000"),
+     "lrsim bench: --runs 40 --alt-runs 1000000: --runs 1..200, --alt-runs 1..200"),
 ])
 def test_numeric_flags_out_of_range_are_one_line(tmp_path, args, expected):
     line = lrsim(*_with_out(args, tmp_path), timeout=LIMIT_S).one_line_refusal()
