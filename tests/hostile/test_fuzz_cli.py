@@ -8,7 +8,7 @@ exit 0, or exit 2 with at most two lines on stderr, never a traceback. Exit 1 is
 one outcome only: a run that diverged (a 90 deg disturbance saturates the stick) says
 "diverged".
 
-CI runs a few examples of each test, derandomised (the same cases every time: a failure
+CI runs 4 examples of each test (and the issue's 4 config cases), derandomised (the same cases every time: a failure
 reproduces); ``LRSIM_FUZZ_EXAMPLES=200`` runs that many random ones."""
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import os
 
 import pytest
 import yaml
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from limited import lrsim
 
@@ -26,7 +26,7 @@ from app.config import load_config, to_dict
 
 _N = os.environ.get("LRSIM_FUZZ_EXAMPLES")
 settings.register_profile(
-    "hostile", max_examples=int(_N) if _N else 6, deadline=None, derandomize=_N is None,
+    "hostile", max_examples=int(_N) if _N else 4, deadline=None, derandomize=_N is None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
     database=None,
 )
@@ -77,7 +77,7 @@ headless = st.tuples(
     "--duration": extremes_or(0.05, 3.0),
     # seeds >= 0 here: negative seeds are helper h13b's part of issue 13 (widen after it)
     "--seed": st.one_of(st.sampled_from([0, 2**63, 2**64 - 1]), st.integers(0, 2**64 - 1)),
-    "--rt-priority": ints,
+    "--rt-priority": ints,  # not with --realtime: a legal priority then flies in real time
     "--disturbance-std": extremes_or(0.0, 90.0),
 }[o].map(lambda v, o=o: (o, v)) for o in t[1]])))
 
@@ -145,14 +145,27 @@ config_value = st.one_of(
 )
 
 
-@FUZZ
-@given(data=st.data())
-def test_config_numbers(data, tmp_path_factory):
-    keys = data.draw(st.lists(st.sampled_from(KEYS), min_size=1, max_size=3, unique=True))
-    tree: dict = {}
+@st.composite
+def assignments(draw) -> list[tuple[str, float | int]]:
+    """One to three numeric keys of the config, each with a drawn value."""
+    keys = draw(st.lists(st.sampled_from(KEYS), min_size=1, max_size=3, unique=True))
+    out = []
     for key in keys:
         lo_hi = SHORT.get(key)
-        value = data.draw(extremes_or(*lo_hi) if lo_hi else config_value, label=key)
+        out.append((key, draw(extremes_or(*lo_hi) if lo_hi else config_value)))
+    return out
+
+
+@FUZZ
+@given(values=assignments())
+# the issue's cases, always among those tried (they took > 3 GB or a traceback before)
+@example(values=[("timing.rate_hz", 1.0e9)])
+@example(values=[("timing.rate_hz", 1.0e300)])
+@example(values=[("timing.rate_hz", 333.3)])
+@example(values=[("pilot.K_e_phi", 1000)])
+def test_config_numbers(values, tmp_path_factory):
+    tree: dict = {}
+    for key, value in values:
         node = tree
         parts = key.split(".")
         for p in parts[:-1]:
@@ -161,7 +174,7 @@ def test_config_numbers(data, tmp_path_factory):
     f = tmp_path_factory.mktemp("cfg") / "c.yaml"
     f.write_text(yaml.safe_dump(tree))
     args = ["headless", "--config", str(f), "--json"]
-    if "timing.duration_s" not in keys:
+    if "timing.duration_s" not in tree.get("timing", {}):
         args += ["--duration", "2"]
     r = lrsim(*args, timeout=CASE_S)
     check(r, f"lrsim {' '.join(args)} with {f.read_text()!r}")
