@@ -8,8 +8,9 @@ exit 0, or exit 2 with at most two lines on stderr, never a traceback. Exit 1 is
 one outcome only: a run that diverged (a 90 deg disturbance saturates the stick) says
 "diverged".
 
-CI runs 4 examples of each test (and the issue's 4 config cases), derandomised (the same cases every time: a failure
-reproduces); ``LRSIM_FUZZ_EXAMPLES=200`` runs that many random ones."""
+CI runs 4 examples of each test (and the issue's 4 config cases), derandomised (the same
+cases every time: a failure reproduces); ``LRSIM_FUZZ_EXAMPLES=200`` runs that many random
+ones."""
 
 from __future__ import annotations
 
