@@ -162,6 +162,7 @@ class BridgeProcess:
         self.multipart_frames = 0  # frames of refused multi-frame messages, drained
         self._reset_said_at = -math.inf  # the operator-reset lines: at most one a second
         self._resets_unsaid = 0
+        self._reset_said = ""
         self.k = 0
 
     def _open_sockets(self, zmq, curve_dir: str | None) -> None:
@@ -592,16 +593,18 @@ class BridgeProcess:
                 self._say_reset(text)
 
     def _say_reset(self, text: str) -> None:
-        """An operator reset on stderr, at most one line a second: a local client sending
-        resets in a loop must not flood the operator's terminal (the rest are counted and
-        said with the next line, and at the exit)."""
+        """An operator reset on stderr: a local client sending resets in a loop must not
+        flood the operator's terminal, so the same answer is said at most once a second (the
+        rest are counted and said with the next line, and at the exit); a different answer
+        (the reset that parks the platform) is always said at once."""
         now = time.monotonic()
-        if now - self._reset_said_at < 1.0:
-            self._resets_unsaid += 1
+        if now - self._reset_said_at < 1.0 and text == self._reset_said:
+            self._resets_unsaid += 1  # the same answer again: counted, not said
             return
         more = (f" ({self._resets_unsaid} more resets in between not shown)"
                 if self._resets_unsaid else "")
         self._reset_said_at = now
+        self._reset_said = text
         self._resets_unsaid = 0
         self.say(f"operator reset: {text}{more}")
 

@@ -69,9 +69,10 @@ class Condition:
     scene: str = field(default="outside", metadata={"choices": _scenes})
 
 
-#: Runs of one kind in a session at most (a session of 10^20 runs is a typo): the paper's
-#: had 10 measurement runs a condition.
-MAX_RUNS = 1000
+#: Runs of one kind in a session at most: 10^20 is a typo that overflowed the run numbers and
+#: the preflight's disk estimate. The bound is far above any session (the paper's had 10
+#: measurement runs a condition) so that the preflight can still be asked about a huge one.
+MAX_RUNS = 10**7
 
 
 @dataclass(frozen=True)

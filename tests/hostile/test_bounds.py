@@ -69,7 +69,7 @@ def test_a_protocol_with_1e20_runs_is_bounded(tmp_path):
         "except ConfigError as exc:\n"
         "    print(exc, file=sys.stderr); sys.exit(2)\n", str(f), timeout=LIMIT_S)
     assert r.one_line_refusal() == (f"{f}:2: measurement.runs: 99999999999999999999 is out of "
-                                    "range (must be <= 1000)")
+                                    "range (must be <= 10000000)")
 
 
 @pytest.mark.parametrize("args, expected", [
