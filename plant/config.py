@@ -24,11 +24,18 @@ def pos() -> dict:
     return rng(0.0, None, lo_open=True)
 
 
+#: Bounds of a run's size (every buffer is sized from them: the recorder's ring, the frames):
+#: a tick rate up to 1 kHz (ten times the paper's) and a run of up to a day, as the CLI's
+#: --duration.
+MAX_RATE_HZ = 1000.0
+MAX_DURATION_S = 24 * 3600.0
+
+
 @dataclass(frozen=True)
 class Timing:
-    rate_hz: float = field(default=100.0, metadata=pos())
-    duration_s: float = field(default=60.0, metadata=pos())
-    measurement_start_s: float = field(default=5.0, metadata=rng(0.0))
+    rate_hz: float = field(default=100.0, metadata=rng(1.0, MAX_RATE_HZ))
+    duration_s: float = field(default=60.0, metadata=rng(0.0, MAX_DURATION_S, lo_open=True))
+    measurement_start_s: float = field(default=5.0, metadata=rng(0.0, MAX_DURATION_S))
     block_s: float = field(default=0.5, metadata=rng(0.0, 1.0, lo_open=True))
 
     @property
@@ -56,7 +63,7 @@ class Target:
 
 @dataclass(frozen=True)
 class Disturbance:
-    gain: float = field(default=4.0, metadata=rng(0.0))
+    gain: float = field(default=4.0, metadata=rng(0.0, 90.0))  # deg, as --disturbance-std
     period_s: float = field(default=55.0, metadata=pos())
     harmonics: tuple[int, ...] = (3, 5, 7, 11, 17, 23, 31, 41, 53, 71, 87)
     amplitudes: tuple[float, ...] = (0.7,) * 4 + (0.07,) * 7
