@@ -65,14 +65,12 @@ import numpy as np
 from pilot_models import fit_kernels as fk
 from pilot_models.blas import one_blas_thread
 from pilot_models.config import PilotConfig
+from pilot_models.fit_names import DEFAULT_METHOD, METHODS, NAMES
 from pilot_models.model_pilot import pack_pilot
 from plant import channels as ch
 from plant.errors import UsageError
 from plant.helicopter import _KCY, _SMAX, disturbance_table, pack_plant
 
-NAMES = fk.NAMES
-METHODS = ("pem", "closed", "open")
-DEFAULT_METHOD = "pem"
 #: The noise model of ``pem``: Eq. 20's remnant filter with its omega_n, zeta_n fitted
 #: (start: the config's), within these bounds. Its whitening keeps the low frequencies
 #: (H_n is flat there), so the feedforward's low-frequency evidence counts; a free AR

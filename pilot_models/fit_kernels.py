@@ -22,6 +22,8 @@ from functools import lru_cache
 
 import numpy as np
 
+from pilot_models.fit_names import DELAYS as DELAYS  # re-exported
+from pilot_models.fit_names import NAMES as NAMES
 from pilot_models.model_pilot import (
     _GAIN,
     _KEPHI,
@@ -41,14 +43,6 @@ from plant import channels as ch
 from plant.helicopter import _DT, _KCY, _SGAIN, _SMAX, clamp_stick, reset_impl, tick_core
 from plant.jit import njit
 from plant.lti import second_order, zoh
-
-#: The fitted parameters, named as in the config's ``pilot`` section (and its sets).
-NAMES = (
-    "K_e_phi", "tau_e_phi_s", "K_e_y", "T_e_y_s", "tau_e_y_s",
-    "omega_nms", "zeta_nms", "K_t_y", "K_t_phi",
-)
-#: The two delays: whole ticks, searched on a grid, not fitted continuously.
-DELAYS = ("tau_e_y_s", "tau_e_phi_s")
 
 
 @lru_cache(maxsize=256)

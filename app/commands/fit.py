@@ -10,7 +10,7 @@ from app.commands.identify import _order
 
 
 def register(sub: argparse._SubParsersAction) -> None:
-    from pilot_models.fit import DEFAULT_METHOD, METHODS, NAMES
+    from pilot_models.fit_names import DEFAULT_METHOD, METHODS, NAMES
 
     p = sub.add_parser(
         "fit",
@@ -47,7 +47,7 @@ def _fmt(v: float | None, se: float | None, nd: int = 3) -> str:
 
 
 def _print_row(label: str, row: dict) -> None:
-    from pilot_models.fit import NAMES
+    from pilot_models.fit_names import NAMES
 
     if not row["converged"]:
         print(f"{label}: DID NOT CONVERGE ({row['message']}); no estimate")

@@ -106,3 +106,30 @@ def test_headless_never_imports_pygame():
     )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.stdout.strip().splitlines()[-1] == "False"
+
+
+def test_parser_build_imports_no_numba_nor_the_fit():
+    """Every ``lrsim`` call builds the whole parser: ``fit``'s choices come from
+    ``pilot_models.fit_names``, not from the fit (its numba kernels cost 0.3 s a call)."""
+    code = (
+        "import sys; from app.cli import build_parser; build_parser();"
+        "heavy = [m for m in ('numba', 'pilot_models.fit', 'pilot_models.fit_kernels',"
+        " 'scipy', 'matplotlib') if m in sys.modules]; print(heavy)"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_fit_help_names_every_parameter_and_method():
+    from pilot_models.fit import DEFAULT_METHOD, METHODS, NAMES
+    from pilot_models.fit_kernels import NAMES as KERNEL_NAMES
+
+    assert KERNEL_NAMES == NAMES
+    r = subprocess.run([sys.executable, "-m", "app.cli", "fit", "--help"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    text = " ".join(r.stdout.split())
+    for name in NAMES:
+        assert name in text
+    assert "{" + ",".join(METHODS) + "}" in text and f"default {DEFAULT_METHOD}" in text
