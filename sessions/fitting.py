@@ -189,18 +189,19 @@ def subject_name(folder: Path) -> str:
     return folder.name
 
 
-def _subject_runs(folder: Path, fixed: Mapping[str, float]) -> tuple[list[FitRun], list]:
-    """The measurement runs of a session folder that can be fitted, and the skipped."""
+def _fittable(signals, fixed: Mapping[str, float]) -> tuple[list[FitRun], list]:
+    """The measurement runs among ``signals`` (``sessions.report.RunSignals``: complete,
+    of kind "measurement", not left out, as ``lrsim analyze`` counts them) that can be
+    fitted, read again as FitRuns from their files, and the skipped ones with the reason."""
     from pilot_models.fit import check_run
-    from sessions.report import load_folder
 
     runs: list[FitRun] = []
     skipped: list[dict] = []
-    for s in load_folder(folder):
-        if not (s.complete and s.kind == "measurement"):
+    for s in signals:
+        if not s.is_measurement:
             continue
         try:
-            r = load_fit_run(s.meta.get("path", folder / s.name))
+            r = load_fit_run(s.meta["path"])
             check_run(r)
             check_fixed(dict(fixed), r.dt)
         except FitError as exc:
@@ -210,14 +211,42 @@ def _subject_runs(folder: Path, fixed: Mapping[str, float]) -> tuple[list[FitRun
     return runs, skipped
 
 
+def _subject_runs(folder: Path, fixed: Mapping[str, float]) -> tuple[list[FitRun], list]:
+    """The measurement runs of a session folder that can be fitted, and the skipped."""
+    from sessions.report import load_folder
+
+    return _fittable(load_folder(folder), fixed)
+
+
+def _fit_sets(sets: Sequence[tuple[list[FitRun], list]], method: str, fixed: dict,
+              workers: int, na: int, nb: int) -> list[dict]:
+    """Each set of runs fitted run by run and pooled, every fit in one pool of ``workers``
+    processes: [{"runs", "pooled", "skipped"}] in the order of ``sets``."""
+    jobs: list[tuple] = []
+    spans = []
+    for runs, _skipped in sets:
+        js = _jobs(runs, method, fixed, na, nb, pooled=True) if runs else []
+        spans.append((len(jobs), len(js)))
+        jobs.extend(js)
+    rows = _map(jobs, workers)
+    out = []
+    for (runs, skipped), (k, m) in zip(sets, spans):
+        res: dict = {"runs": [], "pooled": None, "skipped": skipped}
+        if runs:
+            part = _assemble(runs, rows[k:k + m], method, fixed, pooled=True)
+            res["runs"], res["pooled"] = part["runs"], part["pooled"]
+        out.append(res)
+    return out
+
+
 def fit_subject(folder: str | Path, method: str = DEFAULT_METHOD,
                 fixed: Mapping[str, float] | None = None, *, workers: int = 1,
                 na: int = 4, nb: int = 3) -> dict:
-    """Every measurement run of a session folder (complete runs of kind "measurement",
-    as ``lrsim analyze`` counts them) fitted on its own and pooled into the subject's
-    parameter set. Runs that cannot be fitted (too short, stick at its stop) are listed
-    under ``skipped`` with the reason. Returns {"subject", "folder", "runs", "pooled",
-    "skipped", "seconds"}; "pooled" is None when no run could be fitted."""
+    """Every measurement run of a session folder (complete runs of kind "measurement" that
+    are not left out, as ``lrsim analyze`` counts them) fitted on its own and pooled into
+    the subject's parameter set. Runs that cannot be fitted (too short, stick at its
+    stop) are listed under ``skipped`` with the reason. Returns {"subject", "folder",
+    "runs", "pooled", "skipped", "seconds"}; "pooled" is None when no run could be fitted."""
     return fit_subjects([folder], method, fixed, workers=workers, na=na, nb=nb)[0]
 
 
@@ -228,24 +257,40 @@ def fit_subjects(folders: Sequence[str | Path], method: str = DEFAULT_METHOD,
     ``workers`` processes (pools first: they take longest)."""
     t0 = time.perf_counter()
     fixed = dict(fixed or {})
-    subjects = []
-    jobs: list[tuple] = []
-    for f in folders:
-        d = Path(f)
-        runs, skipped = _subject_runs(d, fixed)
-        js = _jobs(runs, method, fixed, na, nb, pooled=True) if runs else []
-        subjects.append((d, runs, skipped, len(jobs), len(js)))
-        jobs.extend(js)
-    rows = _map(jobs, workers)
-    out = []
-    for d, runs, skipped, k, m in subjects:
-        res = {"subject": subject_name(d), "folder": str(d), "runs": [], "pooled": None,
-               "skipped": skipped}
-        if runs:
-            part = _assemble(runs, rows[k:k + m], method, fixed, pooled=True)
-            res["runs"], res["pooled"] = part["runs"], part["pooled"]
-        res["seconds"] = time.perf_counter() - t0
-        out.append(res)
+    dirs = [Path(f) for f in folders]
+    fits = _fit_sets([_subject_runs(d, fixed) for d in dirs], method, fixed, workers, na, nb)
+    seconds = time.perf_counter() - t0
+    return [{"subject": subject_name(d), "folder": str(d), **res, "seconds": seconds}
+            for d, res in zip(dirs, fits)]
+
+
+def analysis_fits(signals, res: Mapping, method: str = DEFAULT_METHOD, *,
+                  workers: int = WORKERS, na: int = 4, nb: int = 3) -> dict:
+    """The pilot-model fits of ``lrsim analyze``: for each analysed condition of ``res``
+    (``sessions.report.analyze_runs`` of ``signals``), each subject's measurement runs
+    (those of the condition's ``measurement_runs``) fitted one by one and pooled into the
+    subject's set, all on ``workers`` processes. Returns {"method", "workers", "seconds",
+    "conditions": [{"condition", "subjects": {id: {"runs", "pooled", "skipped"}}}]} in
+    ``groups_of(res)``'s order."""
+    from sessions.report import _subject_of, groups_of
+
+    t0 = time.perf_counter()
+    keys: list[tuple[str | None, str]] = []
+    sets = []
+    for cond, g in groups_of(res):
+        names = set(g.get("measurement_runs", []))
+        for sid in g.get("subjects", {}):
+            mine = [r for r in signals if r.name in names and _subject_of(r) == sid]
+            keys.append((cond, sid))
+            sets.append(_fittable(mine, {}))
+    fits = _fit_sets(sets, method, {}, workers, na, nb)
+    out: dict = {"method": method, "workers": workers, "conditions": []}
+    for cond, _g in groups_of(res):
+        subs = {sid: f for (c, sid), f in zip(keys, fits) if c == cond}
+        out["conditions"].append({"condition": cond, "subjects": subs})
+    out["seconds"] = time.perf_counter() - t0
+    out["fits"] = len([1 for f in fits for _ in f["runs"]]) + sum(
+        1 for f in fits if len(f["runs"]) > 1)
     return out
 
 
@@ -295,6 +340,6 @@ def feedforward_figure(subjects: Sequence[Mapping] | Mapping[str, Mapping], z: f
 
 
 __all__ = [
-    "NEEDED", "WORKERS", "feedforward_figure", "fit_files", "fit_subject", "fit_subjects",
-    "load_fit_run", "parse_fix", "result_row", "subject_name",
+    "NEEDED", "WORKERS", "analysis_fits", "feedforward_figure", "fit_files", "fit_subject",
+    "fit_subjects", "load_fit_run", "parse_fix", "result_row", "subject_name",
 ]

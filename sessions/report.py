@@ -722,6 +722,7 @@ def make_figures(res: dict) -> dict:
         prefix = f"{cond}/" if len(groups) > 1 else ""
         for k, v in _group_figures(g, res["onsets_s"]).items():
             figs[prefix + k] = v
+    figs.update(_pilot_fit_figures(res))
     return figs
 
 
@@ -1080,6 +1081,7 @@ def write_report(res: dict, out: str | Path, title: str = "lrsim analysis") -> d
                 wr = csv.writer(fh)
                 wr.writerow(["w_rad_s", *[s[0] for s in series]])
                 wr.writerows(zip(fr["w"], *[s[1] for s in series]))
+    paths.update(_pilot_fit_csv(res, d))
     paths["html"].write_text(_page(res, figs, title, groups), encoding="utf-8")
     for fig in figs.values():
         plt.close(fig)
@@ -1138,6 +1140,7 @@ def _page(res: dict, figs: dict, title: str, groups) -> str:
         for name in ("fig14", "fig15", "fig16", "fig17", "fig18"):
             if key + name in figs:
                 parts.append(_figure(key + name, figs))
+        parts.extend(_pilot_fit_html(res, cond, key, figs))
     return ("<!DOCTYPE html><html><head><meta charset='utf-8'><title>"
             f"{esc(title)}</title><style>{_STYLE}</style></head><body>"
             + "\n".join(parts) + "</body></html>")
@@ -1230,4 +1233,125 @@ def _group_html(g: dict) -> list[str]:
                      v["nearest_model_pooled_order"] or "-", v["nearest_model_own_order"] or "-"])
     parts.append(_table(["subject", *sets, "nearest", f"at ARX({ch['na']},{ch['nb']})",
                          "at own order"], rows))
+    return parts
+
+
+# ----------------------------------------------------------------------------- pilot-model fit
+# The fitted pilot model per subject (``sessions.fitting.analysis_fits``, kept in
+# ``res["pilot_fit"]`` by ``lrsim analyze``): a table, a figure of K_t_y and K_t_phi and
+# pilot_fit.csv. Absent (``--no-fit``): nothing is drawn or written.
+
+#: The table's columns: the nine parameters in the order the paper discusses them.
+FIT_COLUMNS = ("K_t_y", "K_t_phi", "K_e_phi", "tau_e_phi_s", "K_e_y", "T_e_y_s", "tau_e_y_s",
+               "omega_nms", "zeta_nms")
+
+
+def pilot_fit_subjects(res: dict, cond: str | None) -> dict | None:
+    """{subject: {"runs", "pooled", "skipped"}} of the fits of condition ``cond``, or None
+    when the analysis has no fits."""
+    pf = res.get("pilot_fit")
+    if not isinstance(pf, dict):
+        return None
+    for c in pf.get("conditions", []):
+        if c.get("condition") == cond:
+            return c.get("subjects") or {}
+    return None
+
+
+def _pilot_fit_figures(res: dict) -> dict:
+    from sessions.fitting import feedforward_figure
+
+    groups = groups_of(res)
+    out = {}
+    for cond, _g in groups:
+        subs = pilot_fit_subjects(res, cond)
+        if subs:
+            out[(f"{cond}/" if len(groups) > 1 else "") + "pilot_fit"] = feedforward_figure(subs)
+    return out
+
+
+def _pm(v: Any, se: Any) -> str:
+    if v is None:
+        return "-"
+    return f"{v:.3f} ± {se:.3f}" if isinstance(se, float) and math.isfinite(se) \
+        else f"{v:.3f}"
+
+
+def _pilot_fit_rows(subs: dict) -> list[dict]:
+    """One row per subject and fit (the pool, then each run): what the table and
+    pilot_fit.csv show."""
+    rows = []
+    for sid, f in subs.items():
+        fits = ([("pooled", f["pooled"])] if f.get("pooled") else []) + \
+            [(r.get("file") or "-", r) for r in f.get("runs", [])]
+        for which, r in fits:
+            ok = bool(r.get("converged"))
+            rows.append({"subject": sid, "fit": which,
+                         "n_runs": r.get("n_runs", 1) if which == "pooled" else 1,
+                         "method": r.get("method"), "converged": ok,
+                         "message": r.get("message"), "vaf_pct": r.get("vaf") if ok else None,
+                         "params": (r.get("params") or {}) if ok else {},
+                         "stderr": (r.get("stderr") or {}) if ok else {}})
+        for sk in f.get("skipped", []):
+            rows.append({"subject": sid, "fit": sk["file"], "n_runs": 1, "method": None,
+                         "converged": False, "message": f"skipped: {sk['reason']}",
+                         "vaf_pct": None, "params": {}, "stderr": {}})
+    return rows
+
+
+def _pilot_fit_csv(res: dict, d: Path) -> dict[str, Path]:
+    pf = res.get("pilot_fit")
+    if not isinstance(pf, dict):
+        return {}
+    p = d / "pilot_fit.csv"
+    with p.open("w", newline="") as fh:
+        wr = csv.writer(fh)
+        wr.writerow(["condition", "subject", "fit", "n_runs", "method", "converged", "message",
+                     "vaf_pct", *[c for k in FIT_COLUMNS for c in (k, f"{k}_stderr")]])
+        for c in pf.get("conditions", []):
+            for row in _pilot_fit_rows(c.get("subjects") or {}):
+                wr.writerow([c.get("condition"), row["subject"], row["fit"], row["n_runs"],
+                             row["method"], row["converged"], row["message"], row["vaf_pct"],
+                             *[x for k in FIT_COLUMNS
+                               for x in (row["params"].get(k), row["stderr"].get(k))]])
+    return {"pilot_fit_csv": p}
+
+
+def _pilot_fit_html(res: dict, cond: str | None, key: str, figs: dict) -> list[str]:
+    subs = pilot_fit_subjects(res, cond)
+    if subs is None:
+        return []
+    pf = res["pilot_fit"]
+    parts = ["<h3>The paper's pilot model fitted per subject (lrsim fit)</h3>",
+             f"<p>Method {html.escape(str(pf.get('method')))}: each subject's measurement runs "
+             "pooled into one parameter set (SPEC §6; delays whole ticks). Values ± standard "
+             "error (HAC sandwich plus the spread the delay choice adds); VAF (Eq. 22) of the "
+             f"fitted model simulated from the measured inputs. {pf.get('fits', 0)} fits in "
+             f"{pf.get('seconds', 0.0):.1f} s on {pf.get('workers')} worker process(es); "
+             "every run's own fit: pilot_fit.csv.</p>"]
+    rows = []
+    for r in _pilot_fit_rows(subs):
+        if r["fit"] != "pooled":
+            continue
+        n_fit = len(subs[r["subject"]].get("runs", []))
+        if not r["converged"]:
+            rows.append([r["subject"], str(n_fit), r["method"] or "-",
+                         f"did not converge: {r['message']}", *["-"] * len(FIT_COLUMNS)])
+            continue
+        rows.append([r["subject"], str(n_fit), r["method"], _num(r["vaf_pct"], ".1f"),
+                     *[_pm(r["params"].get(k), r["stderr"].get(k)) for k in FIT_COLUMNS]])
+    for sid, f in subs.items():
+        if not f.get("runs"):
+            why = "; ".join(s["reason"] for s in f.get("skipped", [])) or "no measurement runs"
+            rows.append([sid, "0", "-", f"not fitted: {why}", *["-"] * len(FIT_COLUMNS)])
+    parts.append("<div style='overflow-x:auto' id='pilot_fit_table'>"
+                 + _table(["subject", "runs", "method", "VAF %", *FIT_COLUMNS], rows)
+                 + "</div>")
+    skipped = [s for f in subs.values() for s in f.get("skipped", [])]
+    if skipped:
+        parts.append(f"<p class='warn'>{len(skipped)} measurement run(s) could not be fitted: "
+                     + "; ".join(html.escape(f"{s['file']}: {s['reason']}") for s in skipped)
+                     + "</p>")
+    if key + "pilot_fit" in figs:
+        parts.append(_figure(key + "pilot_fit", figs))
     return parts

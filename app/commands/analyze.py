@@ -48,6 +48,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="input delays in ticks for every run (default: searched per run)")
     p.add_argument("--max-order", type=_order, default=8,
                    help="order search over n_a, n_b = 1..N (default 8)")
+    p.add_argument("--no-fit", action="store_true",
+                   help="skip the pilot-model fits (lrsim fit per subject: its table, "
+                   "K_t figure and pilot_fit.csv); they take about 1 s a measurement run "
+                   "on two cores")
+    p.add_argument("--fit-workers", type=int, default=None, metavar="N",
+                   help="processes for the pilot-model fits (default 2)")
     add_config_arg(p)
     p.add_argument("--json", action="store_true", help="print a JSON summary as the last line")
     p.set_defaults(func=main)
@@ -62,9 +68,16 @@ def main(args: argparse.Namespace) -> int:
         raise UsageError("--na and --nb go together (or leave both to the order rule)")
     if args.max_order < 1:
         raise UsageError("--max-order must be at least 1")
+    workers = args.fit_workers
+    if workers is not None and not 1 <= workers <= 64:
+        raise UsageError(f"--fit-workers {workers}: must be within 1..64")
     runs = load_study(args.folder)
     res = analyze_runs(runs, config_from_args(args), na=args.na, nb=args.nb, nk=args.nk,
                        orders=range(1, args.max_order + 1), rule=args.rule)
+    if not args.no_fit:
+        from sessions.fitting import WORKERS, analysis_fits
+
+        res["pilot_fit"] = analysis_fits(runs, res, workers=workers or WORKERS)
     paths = write_report(res, args.out, title=f"lrsim analysis of {args.folder}")
     groups = groups_of(res)
     summary = {
@@ -77,6 +90,12 @@ def main(args: argparse.Namespace) -> int:
     }
     if len(groups) == 1:
         summary.update(summary["conditions"][groups[0][0] or ""])
+    pf = res.get("pilot_fit")
+    if pf:
+        summary["pilot_fit"] = {"method": pf["method"], "workers": pf["workers"],
+                                "fits": pf["fits"], "seconds": pf["seconds"],
+                                "conditions": {c["condition"] or "": _fit_summary(c)
+                                               for c in pf["conditions"]}}
     if args.json:
         print_json(summary)
         return 0
@@ -103,8 +122,41 @@ def main(args: argparse.Namespace) -> int:
             print(f"  {s}: {len(v['measurement_runs'])} measurement runs, best max|e_y| "
                   f"{_m(v.get('best_max_ey_m'))}, mean VAF {_p(v.get('mean_vaf_pct'))}"
                   + (f", nearest {near} ({dist:.2f} dB, {v['decided_with']})" if near else ""))
+        _print_fits(res, c)
+    if pf:
+        print(f"pilot-model fits ({pf['method']}): {pf['fits']} fits in {pf['seconds']:.1f} s "
+              f"on {pf['workers']} worker process(es)")
     print(f"report: {paths['html']}")
     return 0
+
+
+def _print_fits(res: dict, cond) -> None:
+    from sessions.report import pilot_fit_subjects
+
+    for s, f in (pilot_fit_subjects(res, cond) or {}).items():
+        p = f.get("pooled")
+        if p is None:
+            print(f"  {s}: pilot model not fitted ({len(f.get('skipped', []))} run(s) skipped)")
+        elif not p.get("converged"):
+            print(f"  {s}: pilot-model fit DID NOT CONVERGE ({p.get('message')}); no estimate")
+        else:
+            v, se = p["params"], p["stderr"]
+            print(f"  {s}: pilot model over {len(f['runs'])} run(s): K_t_y "
+                  f"{v['K_t_y']:.3f} ± {se['K_t_y']:.3f}, K_t_phi {v['K_t_phi']:.3f} ± "
+                  f"{se['K_t_phi']:.3f}, VAF {p['vaf']:.1f} %")
+
+
+def _fit_summary(c: dict) -> dict:
+    """Per subject: the pooled K_t_y, K_t_phi and their standard errors (None: no fit)."""
+    out = {}
+    for s, f in (c.get("subjects") or {}).items():
+        p = f.get("pooled")
+        ok = bool(p and p.get("converged"))
+        out[s] = {"converged": ok, "runs": len(f.get("runs", [])),
+                  **{k: p["params"][k] if ok else None for k in ("K_t_y", "K_t_phi")},
+                  **{f"{k}_stderr": p["stderr"][k] if ok else None
+                     for k in ("K_t_y", "K_t_phi")}}
+    return out
 
 
 def _group_summary(g: dict) -> dict:

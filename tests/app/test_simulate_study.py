@@ -192,8 +192,74 @@ def test_study_csv_has_one_row_per_run(analysis):
         subj = list(csv.DictReader(fh))
     assert [r["nearest_model"] for r in subj] == list(SETS)
     page = (out / "report.html").read_text()
-    assert len(re.findall(r'src="data:image/png;base64,', page)) == 6
+    # Figs. 13-18 and the pilot-model fit's K_t figure
+    assert len(re.findall(r'src="data:image/png;base64,', page)) == 7
     assert "http://" not in page and "https://" not in page
+
+
+def test_analyze_fits_the_pilot_model_per_subject(analysis):
+    """The per-subject table (pooled over the measurement runs) holds fit_subject's numbers
+    for the subject's session folder, pilot_fit.csv every run's too, and the K_t figure
+    draws each subject at its pooled value."""
+    from sessions.fitting import fit_subject
+    from sessions.report import FIT_COLUMNS, make_figures
+
+    data, out, res = analysis
+    pf = res["pilot_fit"]
+    assert pf["method"] == "pem" and pf["workers"] == 2 and pf["seconds"] > 0
+    print(f"pilot-model fits of the study: {pf['seconds']:.1f} s")
+    assert pf["fits"] == 16 + 4  # every measurement run and each subject's pool
+    subs = pf["conditions"][0]["subjects"]
+    assert list(subs) == ["S01", "S02", "S03", "S04"]
+    for sid in subs:
+        assert len(subs[sid]["runs"]) == 4 and subs[sid]["pooled"]["converged"]
+    own = fit_subject(_session(data, 2), workers=2)  # S03, the LFF subject
+    mine = subs["S03"]
+    assert own["subject"] == "S03"
+    assert mine["pooled"]["params"] == own["pooled"]["params"]
+    assert mine["pooled"]["stderr"] == own["pooled"]["stderr"]
+    assert mine["pooled"]["vaf"] == own["pooled"]["vaf"]
+    assert [r["params"] for r in mine["runs"]] == [r["params"] for r in own["runs"]]
+    p, se = own["pooled"]["params"], own["pooled"]["stderr"]
+    assert p["K_t_y"] == pytest.approx(1.0, abs=0.1)  # the LFF set
+    # the HTML table shows them, value ± stderr, with the VAF and the method
+    page = (out / "report.html").read_text()
+    table = page[page.index("id='pilot_fit_table'"):]
+    table = table[: table.index("</table>")]
+    row = table[table.index("<td class=\"l\">S03</td>"):]
+    row = row[: row.index("</tr>")]
+    cells = re.findall(r"<td[^>]*>([^<]*)</td>", row)
+    assert cells[:4] == ["S03", "4", "pem", f"{own['pooled']['vaf']:.1f}"]
+    assert cells[4:] == [f"{p[k]:.3f} ± {se[k]:.3f}" for k in FIT_COLUMNS]
+    assert '<figure id="pilot_fit">' in page
+    # pilot_fit.csv: the pool and each run of each subject, the same numbers
+    with (out / "pilot_fit.csv").open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 4 * 5
+    pooled = [r for r in rows if r["subject"] == "S03" and r["fit"] == "pooled"]
+    assert len(pooled) == 1 and pooled[0]["n_runs"] == "4" and pooled[0]["converged"] == "True"
+    for k in FIT_COLUMNS:
+        assert float(pooled[0][k]) == p[k] and float(pooled[0][f"{k}_stderr"]) == se[k]
+    # the figure: every subject on the axis, the pooled estimate drawn at its value
+    fig = make_figures(res)["pilot_fit"]
+    ax_y, ax_phi = fig.get_axes()
+    assert [t.get_text() for t in ax_y.get_xticklabels()] == ["S01", "S02", "S03", "S04"]
+    for ax, key in ((ax_y, "K_t_y"), (ax_phi, "K_t_phi")):
+        ys = [ln.get_ydata()[0] for ln in ax.get_lines()
+              if ln.get_color() == "C3" and ln.get_marker() == "o"]
+        assert ys == pytest.approx([subs[s]["pooled"]["params"][key] for s in subs])
+
+
+def test_analyze_no_fit_leaves_the_fits_out(study, tmp_path, capsys):
+    out = tmp_path / "O"
+    assert main(["analyze", str(study), "--out", str(out), "--no-fit", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert "pilot_fit" not in summary
+    assert "pilot_fit" not in json.loads((out / "analysis.json").read_text())
+    assert not (out / "pilot_fit.csv").exists()
+    page = (out / "report.html").read_text()
+    assert "pilot_fit" not in page and len(re.findall(r"data:image/png", page)) == 6
+    assert main(["analyze", str(study), "--out", str(out), "--fit-workers", "0"]) == 2
 
 
 def test_simulate_study_errors(tmp_path, capsys):
