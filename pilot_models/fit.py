@@ -40,13 +40,23 @@ squares of the whitened equation (``scan_delays``: every pair of a coarse grid, 
 neighbourhood of the best), which also gives a start for the gains. The nonlinear fit then
 starts from that and from the config's own values and walks the delay grid to the best
 pair of whole ticks (a pattern search over the eight neighbours, each pair's continuous
-parameters refitted from the best so far).
+parameters refitted from the best so far), then profiles the criterion through it
+(``delay_profile``) and moves to a lower pair on the profile if there is one.
 
 Uncertainty. The residual is not white for ``open`` and ``closed`` (and ``pem``'s only
 approximately), so standard errors are a HAC (Newey-West, Bartlett kernel) sandwich,
 (J'J)^-1 (sum of the scores' autocovariances) (J'J)^-1, with the bandwidth of Andrews'
-AR(1) plug-in rule, per run and summed over the runs of a pooled fit. The delays have none
-(grid values).
+AR(1) plug-in rule, per run and summed over the runs of a pooled fit. The delays are
+chosen on the grid, not known: their share is the likelihood-weighted spread of the
+estimates along the criterion's profile over the delay grid through the chosen pair
+(``delay_profile``: all of tau_e_y's grid, tau_e_phi near the chosen), added to the
+sandwich's variances; the delays' own standard errors are that profile's spread. With
+only the pairs the pattern search visited, the errors were 2-6 times smaller than the
+spread of the estimates over seeds. For a pilot without lateral feedforward (FB, RFF)
+the criterion is nearly flat along tau_e_y and K_t_phi trades against it: the lateral
+error reaches u through K_e_y (T_e_y s + 1) (K_t_phi s + K_e_phi e^(-s tau_e_phi))
+e^(-s tau_e_y), whose first-order term T_e_y + K_t_phi / K_e_phi - tau_e_phi - tau_e_y
+does not tell them apart; only f_t''' (through K_t_y) excites K_t_phi on its own.
 
 VAF (Eq. 22) is that of the fitted model *simulated* from the measured inputs, as for ARX:
 u_hat of the pilot fed the measured e_y, phi, f_t (no noise model); ``vaf_closed_loop`` is
@@ -57,7 +67,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -99,6 +109,19 @@ LOOSE_TOL = (1e-9, 1e-6)
 #: slower, to the same pooled estimates).
 MAX_MOVES = 8
 _STEPS = ((-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1))
+#: The profile's pairs: every tick within PROFILE_DENSE of the best, every PROFILE_STRIDE-th
+#: beyond (each pair's likelihood weighted by the ticks it stands for), and at most
+#: PROFILE_NFEV evaluations a pair (warm from its neighbour, they need few).
+PROFILE_DENSE = 2
+PROFILE_STRIDE = 2
+PROFILE_NFEV = 4
+#: The delays' share of the standard errors comes from the profile of the criterion over
+#: the delay grid through the chosen pair: every n_ey of the grid at the chosen n_ephi, and
+#: n_ephi within this many ticks of the chosen at the chosen n_ey (``delay_profile``). The
+#: tau_e_y valley is long and flat for a pilot without feedforward (FB: the criterion
+#: within 3.6 log-likelihood units over 0-0.4 s, K_t_phi moving 0.1-0.9 along it), so
+#: the pairs the pattern search happened to visit gave too small a share.
+PROFILE_EPHI = 6
 #: The start's feedforward gains (``FitRun.from_frames``).
 START_FEEDFORWARD = 0.5
 #: A window shorter than this is refused.
@@ -387,7 +410,7 @@ class _Point:
 
 
 def _solve(prob: Problem, x0: np.ndarray, n_ey: int, n_ephi: int, *,
-           plain: bool = False, loose: bool = False) -> _Point:
+           plain: bool = False, loose: bool = False, max_nfev: int | None = None) -> _Point:
     """least_squares at one delay pair; ``loose``: the delay search's cheaper tolerance."""
     from scipy.optimize import least_squares
 
@@ -403,7 +426,7 @@ def _solve(prob: Problem, x0: np.ndarray, n_ey: int, n_ephi: int, *,
                               bounds=(prob.lb, prob.ub), x_scale="jac",
                               ftol=LOOSE_TOL[0] if loose else 1e-10,
                               xtol=LOOSE_TOL[1] if loose else 1e-8,
-                              max_nfev=30 if loose else 200)
+                              max_nfev=max_nfev or (30 if loose else 200))
         except ValueError as exc:  # residuals not finite at the start
             return _Point(n_ey, n_ephi, x0, math.inf, -1, 0, str(exc))
     cost = float(2.0 * r.cost) if np.isfinite(r.cost) else math.inf
@@ -723,6 +746,7 @@ def _fit(runs, method, fixed, start, delays, backend, search, plain) -> FitResul
         if best is None or pt.cost < best.cost:
             best = pt
     assert best is not None
+    lines: list[list[_Point]] = []
     if search:
         # pattern search over the whole-tick grid, warm starts from the best: all eight
         # neighbours of the centre, then on to the best of them; it stops where none is
@@ -741,6 +765,12 @@ def _fit(runs, method, fixed, start, delays, backend, search, plain) -> FitResul
                     best = pt
             if best is centre:
                 break
+        # the profile through the best pair, for the delays' share of the standard errors;
+        # the pattern search can stop in a local minimum of the long, flat tau_e_y valley
+        # (a pooled FB fit at 0.24 s, K_t_phi 0.58, where 0.23 s was lower): a lower pair
+        # on the profile is taken
+        lines = delay_profile(search_prob, best, cache, ey_rng, ep_rng, plain=plain)
+        best = min((p for line in lines for p in line), key=lambda p: p.cost, default=best)
     # the final fit at the chosen pair, the noise model's parameters free
     x0 = best.x
     if search_prob is not prob:
@@ -749,32 +779,78 @@ def _fit(runs, method, fixed, start, delays, backend, search, plain) -> FitResul
     nfev = sum(p.nfev for p in cache.values()) + final.nfev
     evals = prob.n_eval + search_prob.n_eval * (search_prob is not prob) + \
         (pre.n_eval if pre is not None else 0)
-    return _result(prob, final, time.perf_counter() - t0, nfev, evals, cache)
+    return _result(prob, final, time.perf_counter() - t0, nfev, evals, lines)
 
 
-def delay_spread(cache: Mapping[tuple[int, int], _Point], n: int, n_free: int,
-                 dt: float) -> tuple[np.ndarray, float, float] | None:
-    """The spread that the choice of delays adds, from every delay pair the search fitted:
-    each pair weighted by its likelihood relative to the best, exp(-(N/2) ln(c/c_min)) for
-    a residual sum of squares c over N samples (a Gaussian, white residual: exact for pem,
-    approximate for open and closed). Returns the weighted variances of the free
-    parameters and the standard deviations of tau_e_y_s and tau_e_phi_s (None: fewer than
-    two pairs)."""
-    pts = [p for p in cache.values() if math.isfinite(p.cost) and p.cost > 0]
-    if len(pts) < 2:
+def delay_profile(prob: Problem, best: _Point, cache: dict[tuple[int, int], _Point],
+                  ey_rng: Sequence[int], ep_rng: Sequence[int], *, plain: bool = False
+                  ) -> list[list[_Point]]:
+    """The criterion profiled over the delay grid through ``best``: [the line of n_ey over
+    the grid at best's n_ephi, the line of n_ephi within PROFILE_EPHI ticks at best's n_ey]
+    (every tick near best, every PROFILE_STRIDE-th further out; a line is left out when
+    its delay is fixed), each pair's continuous parameters fitted (the search's tolerance)
+    warm from its neighbour towards ``best``; pairs already in ``cache`` are taken from
+    it, new ones added. Lines sorted by the delay."""
+    lines = []
+    ep_near = [n for n in ep_rng if abs(n - best.n_ephi) <= PROFILE_EPHI]
+    for axis, rng in ((0, list(ey_rng)), (1, ep_near)):
+        if len(rng) < 2:
+            continue
+        centre = best.n_ey if axis == 0 else best.n_ephi
+        line = {centre: best}
+        for sign, end in ((1, rng[-1]), (-1, rng[0])):
+            x = best.x
+            n = centre
+            while sign * (end - n) > 0:
+                far = abs(n - centre) >= PROFILE_DENSE
+                n = n + sign * (PROFILE_STRIDE if far else 1)
+                n = min(n, end) if sign > 0 else max(n, end)
+                pair = (n, best.n_ephi) if axis == 0 else (best.n_ey, n)
+                pt = cache.get(pair)
+                if pt is None:
+                    pt = cache[pair] = _solve(prob, x, *pair, loose=True, plain=plain,
+                                              max_nfev=PROFILE_NFEV)
+                line[n] = pt
+                x = pt.x
+        lines.append([line[n] for n in sorted(line)])
+    return lines
+
+
+def delay_spread(lines: Sequence[Sequence[_Point]], n: int, n_free: int, dt: float
+                 ) -> tuple[np.ndarray, float | None, float | None] | None:
+    """The spread that the choice of delays adds, from the profile lines of
+    ``delay_profile``: along each line, every pair weighted by its likelihood relative to
+    the line's best, exp(-(N/2) ln(c/c_min)) for a residual sum of squares c over N
+    samples (a Gaussian, white residual: exact for pem, approximate for open and closed).
+    Returns the weighted variances of the free parameters summed over the lines and the
+    standard deviations of tau_e_y_s and tau_e_phi_s (None: no line for it), or None when
+    there is no line."""
+    var = np.zeros(n_free)
+    sd: dict[int, float] = {}
+    for line in lines:
+        pts = [p for p in line if math.isfinite(p.cost) and p.cost > 0]
+        if len(pts) < 2:
+            continue
+        ny = np.array([p.n_ey for p in pts]) * dt
+        nphi = np.array([p.n_ephi for p in pts]) * dt
+        axis = 0 if np.ptp(ny) > 0 else 1
+        d = ny if axis == 0 else nphi
+        # each pair stands for the ticks half way to its neighbours (the profile's stride)
+        edges = np.concatenate([[d[0]], (d[1:] + d[:-1]) / 2, [d[-1]]])
+        width = np.maximum(np.diff(edges), 0.5 * dt)
+        logc = np.log([p.cost for p in pts])
+        w = width * np.exp(-0.5 * n * (logc - logc.min()))
+        w /= w.sum()
+        x = np.array([p.x[:n_free] for p in pts])
+        var += w @ (x - w @ x) ** 2
+        sd[axis] = float(np.sqrt(w @ (d - w @ d) ** 2))
+    if not sd:
         return None
-    logc = np.log([p.cost for p in pts])
-    w = np.exp(-0.5 * n * (logc - logc.min()))
-    w /= w.sum()
-    x = np.array([p.x[:n_free] for p in pts])
-    var = w @ (x - w @ x) ** 2
-    ny = np.array([p.n_ey for p in pts]) * dt
-    nphi = np.array([p.n_ephi for p in pts]) * dt
-    return var, float(np.sqrt(w @ (ny - w @ ny) ** 2)), float(np.sqrt(w @ (nphi - w @ nphi) ** 2))
+    return var, sd.get(0), sd.get(1)
 
 
 def _result(prob: Problem, pt: _Point, seconds: float, nfev: int, evals: int,
-            cache: Mapping[tuple[int, int], _Point] | None = None) -> FitResult:
+            lines: Sequence[Sequence[_Point]] = ()) -> FitResult:
     runs = prob.runs
     r0 = runs[0]
     v = prob.values(pt.x)
@@ -801,13 +877,13 @@ def _result(prob: Problem, pt: _Point, seconds: float, nfev: int, evals: int,
         if not np.all(np.isfinite(se)) or np.linalg.matrix_rank(jm) < jm.shape[1]:
             converged = False
             message = "the parameters are not identifiable from these data (singular Jacobian)"
-        # the delays are chosen, not known: add the spread of the estimates over the
-        # delay pairs the search fitted, weighted by their likelihood (``delay_spread``)
-        spread = delay_spread(cache or {}, sum(prob.sizes), prob.n_free, r0.dt)
+        # the delays are chosen, not known: add the spread of the estimates along the
+        # criterion's profile over the delay grid, weighted by likelihood (``delay_spread``)
+        spread = delay_spread(lines, sum(prob.sizes), prob.n_free, r0.dt)
         if spread is not None:
             se = np.sqrt(se**2 + spread[0])
             for k, s in zip(("tau_e_y_s", "tau_e_phi_s"), spread[1:]):
-                if k not in prob.fixed:
+                if k not in prob.fixed and s is not None:
                     stderr[k] = s
         for k, s in zip(prob.free, se):
             stderr[k] = float(s)

@@ -271,3 +271,37 @@ def test_one_blas_thread_holds_every_openblas(monkeypatch, with_threadpoolctl):
         inside = counts()
     assert inside and all(n == 1 for n in inside)
     assert counts() == before
+
+
+def test_delay_errors_come_from_the_profile_over_the_whole_delay_grid(cfg):
+    """An FB run (no feedforward): the criterion is nearly flat along tau_e_y and K_t_phi
+    trades against it. The reported standard error of tau_e_y is the likelihood-weighted
+    spread over the whole n_ey grid at the chosen n_ephi, recomputed here pair by pair with
+    full fits (within 30 %), and K_t_phi's holds at least the spread of its estimates
+    along that profile. (With only the pairs the pattern search visited, tau_e_y's error
+    was several times smaller than the spread of the estimates over seeds.)"""
+    run = F.model_runs(cfg, "FB", [1], duration_s=30.0)[0]
+    res = F.fit(run)
+    assert res.converged
+    nphi = res.delays_ticks["tau_e_phi_s"]
+    ny0 = res.delays_ticks["tau_e_y_s"]
+    prob = F.Problem([run], "pem", {}, noise={k: run.defaults[k] for k in F.NOISE})
+    x0 = np.array([res.params[k] for k in F.CONTINUOUS])
+    pts = {}
+    for ns in (range(ny0, 41), range(ny0 - 1, -1, -1)):
+        x = x0
+        for n in ns:
+            pt = F._solve(prob, x, n, nphi)
+            pts[n] = pt
+            x = pt.x
+    n_all = np.array(sorted(pts))
+    logc = np.log([pts[n].cost for n in n_all])
+    w = np.exp(-0.5 * sum(prob.sizes) * (logc - logc.min()))
+    w /= w.sum()
+    tau = n_all * run.dt
+    sd_tau = math.sqrt(w @ (tau - w @ tau) ** 2)
+    ktp = np.array([pts[n].x[F.CONTINUOUS.index("K_t_phi")] for n in n_all])
+    sd_ktp = math.sqrt(w @ (ktp - w @ ktp) ** 2)
+    assert sd_tau > 3 * run.dt  # the valley is wide: several ticks
+    assert res.stderr["tau_e_y_s"] == pytest.approx(sd_tau, rel=0.3)
+    assert res.stderr["K_t_phi"] >= 0.9 * sd_ktp
