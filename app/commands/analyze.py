@@ -50,8 +50,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="order search over n_a, n_b = 1..N (default 8)")
     p.add_argument("--no-fit", action="store_true",
                    help="skip the pilot-model fits (lrsim fit per subject: its table, "
-                   "K_t figure and pilot_fit.csv); they take about 1 s a measurement run "
-                   "on two cores")
+                   "K_t figure and pilot_fit.csv); they take 1-3 s of CPU a 60 s measurement "
+                   "run, on two worker processes")
     p.add_argument("--fit-workers", type=int, default=None, metavar="N",
                    help="processes for the pilot-model fits (default 2)")
     add_config_arg(p)
