@@ -187,3 +187,17 @@ def test_lrsim_fit_not_converged_exit_1(runs20, capsys, monkeypatch):
     assert main(["fit", str(runs20[0])]) == 1
     out = capsys.readouterr().out
     assert "DID NOT CONVERGE" in out and "K_t_y" not in out
+
+
+def test_fit_subject_leaves_out_the_runs_analyze_leaves_out(tmp_path, cfg):
+    """A measurement run the experimenter repeated (session.yaml ``excluded``) is not in the
+    subject's fit, as it is not in ``lrsim analyze``'s measurement runs."""
+    d = _session(tmp_path, cfg, [("RLFF", 3, "measurement", 20.0),
+                                 ("RLFF", 4, "measurement", 20.0)])
+    side = yaml.safe_load((d / "session.yaml").read_text())
+    side["runs"][0]["excluded"] = True
+    (d / "session.yaml").write_text(yaml.safe_dump(side))
+    res = SF.fit_subject(d)
+    assert [r["file"].rsplit("/", 1)[-1] for r in res["runs"]] == [
+        "sub-S01_ses-01_run-002.lrrun"]
+    assert res["pooled"]["n_runs"] == 1
