@@ -96,7 +96,8 @@ def test_analyze_draws_the_theory_of_every_set_recorded_or_configured(half, tmp_
     assert main(["headless", "--pilot", "HALF", "--config", str(half), "--no-remnant",
                  "--duration", "20", "--record", str(folder / "half.lrrun")]) == 0
     out = tmp_path / "report"
-    assert main(["analyze", str(folder), "--out", str(out), "--na", "4", "--nb", "5"]) == 0
+    assert main(["analyze", str(folder), "--out", str(out), "--na", "4", "--nb", "5",
+                 "--no-fit"]) == 0
     theory = json.loads((out / "analysis.json").read_text())["frf"]["theory"]
     assert list(theory) == ["FB", "RFF", "LFF", "RLFF", "HALF"]  # HALF from the run's header
     from pilot_models import theory as th

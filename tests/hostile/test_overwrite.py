@@ -98,7 +98,7 @@ CASES = {
     "summary --plot FILE": (["summary", "ses", "--plot", "paper.png"], "paper.png"),
     "summary (default)": (["summary", "ses"], "ses/learning_curve.png"),
     "analyze --out": (["analyze", "ses", "--out", "rep", "--na", "2", "--nb", "2",
-                       "--nk", "1,1"], "rep/report.html"),
+                       "--nk", "1,1", "--no-fit"], "rep/report.html"),
     "reproduce --out": (["reproduce", "fig1", "--out", "figs"], "figs/fig1.csv"),
     "reproduce all --out": (["reproduce", "all", "--out", "figs", "--runs", "1",
                              "--no-plot"], "figs/fig1.csv"),

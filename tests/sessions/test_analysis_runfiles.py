@@ -55,7 +55,7 @@ def test_identify_json_matches_the_file_arrays(folder, capsys):
 def test_analyze_uses_session_kinds(folder, tmp_path):
     out = tmp_path / "rep"
     assert main(["analyze", str(folder), "--out", str(out), "--nk", "15,15",
-                 "--max-order", "4"]) == 0
+                 "--max-order", "4", "--no-fit"]) == 0
     res = json.loads((out / "analysis.json").read_text())
     assert res["measurement_runs"] == ["run-002.lrrun", "run-003.lrrun"]  # torn one left out
     assert [r["kind"] for r in res["runs"]][:3] == ["training", "measurement", "measurement"]

@@ -109,7 +109,7 @@ def test_runs_with_an_invalid_timing_verdict_are_left_out_and_listed(one_subject
     # the same through the command: the study CSV says why
     out = tmp_path / "rep"
     assert main(["analyze", str(one_subject), "--out", str(out), "--nk", "10,10",
-                 "--max-order", "5"]) == 0
+                 "--max-order", "5", "--no-fit"]) == 0
     with (out / "runs.csv").open() as fh:
         rows = list(csv.DictReader(fh))
     assert [r["verdict"] for r in rows] == ["ok", "ok", "invalid", "invalid", "degraded", "ok"]
