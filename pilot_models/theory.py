@@ -144,7 +144,12 @@ def closed_loop_poles(cfg: PilotConfig, model: str | None = None) -> np.ndarray:
             m[start + 1 : start + length] = eye[start : start + length - 1]
     if not np.all(np.isfinite(m)):
         return np.array([np.inf + 0j])
-    return np.linalg.eigvals(m)
+    if n <= 100:  # 100 Hz: 50 states, a millisecond
+        return np.linalg.eigvals(m)
+    from pilot_models.blas import one_blas_thread
+
+    with one_blas_thread():  # 1 kHz: 455 states; OpenBLAS's threads made it 4.5 s, not 0.5
+        return np.linalg.eigvals(m)
 
 
 def unstable_pole(cfg: PilotConfig, model: str | None = None) -> complex | None:
