@@ -76,8 +76,9 @@ headless = st.tuples(
              min_size=1, max_size=4, unique=True),
 ).flatmap(lambda t: st.tuples(st.just(t[0]), st.tuples(*[{
     "--duration": extremes_or(0.05, 3.0),
-    # seeds >= 0 here: negative seeds are helper h13b's part of issue 13 (widen after it)
-    "--seed": st.one_of(st.sampled_from([0, 2**63, 2**64 - 1]), st.integers(0, 2**64 - 1)),
+    # both sides of the seed's range 0..2**64-1 (outside it: exit 2, one line)
+    "--seed": st.one_of(st.sampled_from([0, -1, 2**63, 2**64 - 1, 2**64]),
+                        st.integers(-(2**65), 2**65)),
     "--rt-priority": ints,  # not with --realtime: a legal priority then flies in real time
     "--disturbance-std": extremes_or(0.0, 90.0),
 }[o].map(lambda v, o=o: (o, v)) for o in t[1]])))
