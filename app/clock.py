@@ -75,6 +75,114 @@ def restore_priority(old: tuple | None) -> None:
             pass
 
 
+#: What was refused already in this process: the warning is one line, once (a session of
+#: twenty runs says it at its first run, and every run's record still says what it got).
+_WARNED: set[str] = set()
+
+
+def warn_once(key: str, line: str) -> None:
+    if key not in _WARNED:
+        _WARNED.add(key)
+        print(f"lrsim: warning: {line}", file=sys.stderr, flush=True)
+
+
+def lock_memory() -> str:
+    """``mlockall(MCL_CURRENT | MCL_FUTURE)`` (Linux): the process's pages stay in RAM, so
+    no tick waits for a page to come back from disk (the interpreter's and the libraries'
+    code included; about 0.1 s and a few hundred MB of resident memory). Returns "locked",
+    or "refused (reason)". Without the privilege (root, CAP_IPC_LOCK) it is granted only
+    where RLIMIT_MEMLOCK is unlimited: a locked process under a finite limit would fail its
+    next allocations instead of paging."""
+    if not sys.platform.startswith("linux"):
+        return "refused (not Linux)"
+    try:
+        import ctypes
+        import resource
+
+        soft, _ = resource.getrlimit(resource.RLIMIT_MEMLOCK)
+        if os.geteuid() != 0 and soft != resource.RLIM_INFINITY:
+            return f"refused (RLIMIT_MEMLOCK {soft // 1024} KiB, not unlimited)"
+        libc = ctypes.CDLL(None, use_errno=True)
+        mcl_current, mcl_future = 1, 2
+        if libc.mlockall(mcl_current | mcl_future) != 0:
+            return f"refused ({os.strerror(ctypes.get_errno())})"
+        return "locked"
+    except Exception as exc:  # noqa: BLE001 - a missing libc symbol: say so, run on
+        return f"refused ({type(exc).__name__}: {exc})"
+
+
+def unlock_memory() -> None:
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).munlockall()
+    except Exception:  # noqa: BLE001 - nothing was locked then
+        pass
+
+
+class RealTime:
+    """What a real-time run asks of the OS for its duration, and what it got: SCHED_FIFO at
+    ``priority`` for the calling thread (the tick's, never the display's: a FIFO loop
+    starves the X server its own flip waits on), the process's memory locked, and the
+    garbage collector frozen and disabled (a full collection of the interpreter's objects
+    takes a quarter of a second here, at a moment nobody chooses). ``release`` gives
+    everything back. A refusal is one warning line (once per process) and is in
+    ``record()``; priority 0 asks for none of it except the collector."""
+
+    def __init__(self, priority: int) -> None:
+        self.priority = int(priority)
+        self._old_sched: tuple | None = None
+        self._locked = False
+        self._gc_was_enabled: bool | None = None
+        self.got: dict = {"priority": "normal", "memory_lock": "not asked", "gc": "running"}
+
+    def acquire(self) -> dict:
+        import gc
+
+        if self.priority > 0:
+            self._old_sched = raise_priority(self.priority)
+            if self._old_sched is not None:
+                self.got["priority"] = f"SCHED_FIFO {self.priority}"
+            else:
+                self.got["priority"] = "normal (real-time priority refused)"
+                warn_once("fifo", f"SCHED_FIFO {self.priority} refused: the loop runs at "
+                          "normal priority (root, CAP_SYS_NICE or an rtprio limit grants it; "
+                          "`lrsim preflight`); --rt-priority 0 asks for none")
+            mem = lock_memory()
+            self._locked = mem == "locked"
+            self.got["memory_lock"] = mem
+            if not self._locked:
+                warn_once("mlock", f"memory lock {mem}: pages may be swapped out mid-run")
+        # no collection first: a full one takes a quarter of a second here, holding the
+        # interpreter (the motion stream's start pose would pause); freezing is O(1)
+        self._gc_was_enabled = gc.isenabled()
+        gc.disable()
+        gc.freeze()
+        self.got["gc"] = "frozen and disabled"
+        return dict(self.got)
+
+    @property
+    def fifo(self) -> bool:
+        return self._old_sched is not None
+
+    def release(self) -> None:
+        import gc
+
+        restore_priority(self._old_sched)
+        self._old_sched = None
+        if self._locked:
+            unlock_memory()
+            self._locked = False
+        if self._gc_was_enabled is not None:
+            gc.unfreeze()
+            if self._gc_was_enabled:
+                gc.enable()
+            self._gc_was_enabled = None
+
+    def record(self) -> dict:
+        return dict(self.got)
+
+
 def tick_stats(
     starts: np.ndarray,
     dt: float,
@@ -135,11 +243,13 @@ class WallClock(TickRecorder):
     stays on the grid. After a stall longer than a tick the overdue ticks run at once, each
     one counted late, until the grid is reached: simulated time is never skipped or
     stretched, and no lateness goes unrecorded. ``realtime_priority`` > 0 asks for
-    SCHED_FIFO for the run (restored afterwards), which keeps wake-ups on time on a busy
-    machine. ``speed`` plays the grid that many times faster than real time (a replay at
-    ``--speed X``): tick k is due at start + k*dt/speed, and every time the clock hands out
-    or keeps is in run seconds (wall seconds times speed), so lateness, periods and the
-    ``wall`` channel stay comparable with a run at real time.
+    SCHED_FIFO for the thread that starts the clock, and locked memory, for the run
+    (``RealTime``: restored afterwards), which keeps wake-ups on time on a busy machine; the
+    garbage collector is frozen for the run in any case. ``speed`` plays the grid that
+    many times faster than real time (a replay at ``--speed X``): tick k is due at
+    start + k*dt/speed, and every time the clock hands out or keeps is in run seconds (wall
+    seconds times speed), so lateness, periods and the ``wall`` channel stay comparable
+    with a run at real time.
     """
 
     realtime = True
@@ -168,24 +278,33 @@ class WallClock(TickRecorder):
         self.spin_arg = spin_s
         self.spin_s = self.SPIN_S if spin_s is None else spin_s
         self.realtime_priority = realtime_priority
-        self._old_sched: tuple | None = None
+        self._rt: RealTime | None = None
         self.priority = "normal"
+        self.memory_lock = "not asked"
+        self.gc_state = "running"
         self.dt = 1.0 / rate_hz
         self.late_threshold_s = late_threshold_s
         self.timer_slack_lowered = False
         self._t0 = 0.0
 
-    def start(self) -> None:
+    def prepare(self) -> None:
+        """What the run asks of the OS (``RealTime``), on the thread that will tick: the
+        loop calls it before the sinks start, because locking the memory and a full
+        collection take up to a tenth of a second (the motion stream's start pose must not
+        pause that long before tick 0)."""
+        if self._rt is not None:
+            return
         self.timer_slack_lowered = lower_timer_slack()
-        if self.realtime_priority > 0:
-            self._old_sched = raise_priority(self.realtime_priority)
-            self.priority = (
-                f"SCHED_FIFO {self.realtime_priority}"
-                if self._old_sched is not None
-                else "normal (real-time priority refused)"
-            )
-            if self._old_sched is not None and self.spin_arg is None:
-                self.spin_s = self.SPIN_FIFO_S
+        self._rt = RealTime(self.realtime_priority)
+        got = self._rt.acquire()
+        self.priority = got["priority"]
+        self.memory_lock = got["memory_lock"]
+        self.gc_state = got["gc"]
+        if self._rt.fifo and self.spin_arg is None:
+            self.spin_s = self.SPIN_FIFO_S
+
+    def start(self) -> None:
+        self.prepare()
         self._n = 0
         self._cpu1 = self._elapsed = None
         self._cpu0 = time.process_time()
@@ -215,8 +334,9 @@ class WallClock(TickRecorder):
         if self._cpu1 is None:
             self._cpu1 = time.process_time()
             self._elapsed = time.perf_counter() - self._t0
-            restore_priority(self._old_sched)
-            self._old_sched = None
+            if self._rt is not None:
+                self._rt.release()
+                self._rt = None
 
     def stats(self) -> dict:
         self.stop()
@@ -233,6 +353,8 @@ class WallClock(TickRecorder):
             "spin_ms": 1e3 * self.spin_s,
             "timer_slack_lowered": self.timer_slack_lowered,
             "priority": self.priority,
+            "memory_lock": self.memory_lock,
+            "gc": self.gc_state,
             **st,
         }
 
@@ -249,9 +371,14 @@ def timing_line(timing: dict) -> str:
         f"max {timing['period_err_max_ms']:.2f} ms, late ticks {timing.get('late_ticks', 0)}, "
         f"max lateness {timing['lateness_max_ms']:.2f} ms, CPU {timing['cpu_percent']:.1f} %"
     )
-    if "render_p99_ms" in timing:
+    if "frames_presented" in timing:
         s += (
-            f"; render p50 {timing['render_p50_ms']:.2f} p99 {timing['render_p99_ms']:.2f} "
-            f"max {timing['render_max_ms']:.2f} ms, drawing every {timing['draw_every']} tick(s)"
+            f"; {timing['frames_presented']} frames presented "
+            f"({timing['frames_presented_per_s']:.1f}/s), frame age p50 "
+            f"{timing['frame_age_p50_ms']:.2f} p99 {timing['frame_age_p99_ms']:.2f} ms, "
+            f"render p50 {timing['render_p50_ms']:.2f} p99 {timing['render_p99_ms']:.2f} "
+            f"max {timing['render_max_ms']:.2f} ms"
         )
+    if timing.get("priority") and timing["priority"] != "normal":
+        s += f"; {timing['priority']}, memory {timing.get('memory_lock', '?')}"
     return s

@@ -6,6 +6,8 @@ timing:
   duration_s: 60.0        # one run
   measurement_start_s: 5.0  # run-in 0-5 s, measurement window [5 s, end)
   block_s: 0.5            # frames reach bulk listeners (the recorder) in blocks this long
+  rt_priority: 10         # a real-time run's tick thread: SCHED_FIFO priority (1-99) and
+                          # locked memory; 0: normal priority (--rt-priority overrides)
 
 target:                   # SPEC §2: 7th-order smooth steps
   distance_m: 121.92      # D = 400 ft
@@ -72,8 +74,9 @@ display:                  # SPEC §11
   field_of_view_deg: 60.0   # across the window's width
   camera_pitch_deg: 8.0     # fixed look-down of the eye, so the course fills the lower view
   score_seconds: 3.0      # how long the score screen stays after a run
-  draw_every: 0           # draw every tick (1), every other tick (2), or 0: decide from the
-                          # measured render time (every other tick if 100 Hz does not fit)
+  draw_every: 0           # hand every tick's frame to the display (0 or 1) or the even
+                          # ticks' (2); the display, beside the loop, shows the newest
+                          # frame at the rate it can
   vsync: false            # present on the vertical sync (monitors that tear; the flip waits)
   visual_delay_ms: 0.0    # show each frame this much later (whole ticks; the paper's ~40 ms)
   measured_latency_ms: -1.0  # stick -> light, from a photodiode (lrsim latency-test); -1: not
@@ -142,5 +145,6 @@ quality:                  # a run's timing verdict: ok | degraded | invalid (ses
   degraded_max_late_ms: 2.0
   invalid_late_fraction: 0.01  # more than 1 % of the ticks late: invalid
   invalid_max_late_ms: 50.0    # one tick later than this (a visible freeze): invalid
-  display_fallback: degraded   # the display drew every other tick
+  display_min_fps: 50.0        # a run's window presented fewer frames a second than this:
+  display_fallback: degraded   # ... this verdict
   motion_lost: invalid         # --motion asked for, bridge not connected or messages dropped

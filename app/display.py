@@ -1,13 +1,19 @@
-"""The lab's display: one pygame window kept open across runs, and the sink that draws the
-scene into it every tick (or every other tick if 100 Hz drawing does not fit).
+"""The lab's display: one pygame window kept open across runs, and the sink that shows the
+scene in it beside the loop, so that no tick waits for a flip.
 
-The display sink drains the pygame event queue once per tick after drawing
+The window belongs to the thread that opened it (the main thread): SDL's video calls and
+SDL_PumpEvents belong there (and on macOS must be on the main thread). During a run the
+loop therefore ticks on a thread of its own ("lrsim-tick", the one the clock raises to
+SCHED_FIFO) and the main thread presents the newest frame the loop handed over, at the rate
+the window can, gathering the system's input between flips (``DisplaySink.present_while``).
+
+The display sink drains SDL's event queue once per tick after handing its frame over
 (``io_devices.sdl.PUMP``), and listens to the pump whoever drains it: Esc or closing the
-window stops the run ("stopped by operator") even when the joystick source's own pump, right
-before it reads the axis, is the one that took the key. The joystick source hears its unplug
-event from the same pump, the
-keyboard and mouse sources their key and pointer events. Those two therefore see the input
-as of the end of the previous tick, under 10 ms old (the joystick pumps again to read).
+window stops the run ("stopped by operator") even when the joystick source's own drain,
+right before it reads the axis, is the one that took the key. The joystick source hears its
+unplug event from the same pump, the keyboard and mouse sources their key and pointer
+events. Those two therefore see the input as of the end of the previous tick (the
+joystick updates SDL's joystick state and drains again to read).
 """
 
 from __future__ import annotations
@@ -146,15 +152,33 @@ class Window:
 
 
 class DisplaySink(SinkBase):
-    """Draws frame k into the window, measures render time, pumps events, keeps screenshots.
+    """The lab's display, in two halves on two threads, so that no tick ever waits for a
+    flip (in a real X11 window a 1280x720 flip costs 5-8 ms, under SCHED_FIFO more: the loop
+    then starves the X server its own flip waits for).
 
-    ``draw_every`` 1 or 2 fixes the drawing rate; 0 (auto) draws every tick and switches to
-    every other tick for the rest of the run if the median render time of the first 100
-    drawn frames exceeds 40 % of the tick (so drawing can never make ticks late).
+    The tick's half (``start``, ``on_frame``, ``stats``, ``close``: the loop's thread) only
+    hands frames over: a copy of the newest into a one-frame slot, the screenshot ticks' into
+    a queue of their own, and it raises the operator's stop (Esc, the window closed) or an
+    error of the other half in the loop. The window's half (``prepare``, ``serve``,
+    ``finish``: the thread that owns the window, where SDL wants its video and event calls)
+    presents the newest frame at the rate the window can, pumps the events and records for
+    every flip the tick it showed, how old its frame was (handed over -> flip returned:
+    ``frame_age_*``) and the time from that tick's stick read to the flip's return
+    (``input_to_flip_*``). ``present_while`` runs the loop on a thread of its own and this
+    half on the caller's. Drawing is a sink that listens to frames: with no window half
+    running, frames are handed over and nobody draws them.
+
+    ``display.draw_every`` 2 hands over the even ticks only; 0 or 1 every tick (the display
+    still shows only the newest, at its own rate). ``display.visual_delay_ms`` hands over the
+    state of tick k - delay at tick k.
     """
 
-    AUTO_FRAMES = 100
-    AUTO_BUDGET = 0.4
+    #: The window's half pumps the events at least this often while no frame comes.
+    PUMP_S = 0.005
+    #: The interpreter's switch interval while the two halves share it: a tick that wakes
+    #: while the display runs Python gets the interpreter within about this long (the
+    #: default 5 ms would make it that late).
+    SWITCH_INTERVAL_S = 0.0002
 
     def __init__(
         self,
@@ -167,6 +191,8 @@ class DisplaySink(SinkBase):
         pump: EventPump = PUMP,
         show_score: bool = True,
     ) -> None:
+        import threading
+
         self.window = window
         self.scene = scene
         self.cfg = cfg
@@ -174,44 +200,129 @@ class DisplaySink(SinkBase):
         self.screenshot_dir = screenshots
         self.screenshot_times = tuple(screenshot_times)
         self.show_score = show_score
-        self.draw_every_cfg = cfg.display.draw_every
+        self.draw_every = max(1, cfg.display.draw_every)
         self.saved: list[str] = []
-        self._render = np.zeros(0)
-        self._latency = np.zeros(0)
         self.clock = None
         self.delay = 0
-        self._delayed: list = []
-        self._n_render = 0
+        self._cv = threading.Condition()
+        self._newest: tuple | None = None  # (seq, k, state frame, wall of k, handed at)
+        self._seq = 0
+        self._shown_seq = 0
+        self._shot_queue: list[tuple[int, np.ndarray]] = []
+        self._pending_shots: list[tuple[float, object]] = []
+        self._stop: BaseException | None = None  # raised in the loop at its next frame
+        self._stop_asked = False
+        self._outcome: Outcome | None = None
+        self._listening = False
+        self._inline = False
+        self._alloc(1)
 
+    def _alloc(self, n: int) -> None:
+        self._ticks = np.zeros(n, dtype=np.int64)
+        self._render = np.zeros(n)
+        self._age = np.zeros(n)
+        self._latency = np.zeros(n)
+        self._n = 0
+        self._handed = 0
+        self._last_k = -1
+
+    # ------------------------------------------------------------------ the tick's half
     def start(self, run: RunInfo) -> None:
         self.timeline = run.timeline
         self.clock = run.clock
+        self._speed = float(getattr(run.clock, "speed", 1.0) or 1.0)
         # a fixed visual delay: frame k shows the state of tick k - delay (the first ticks
         # show the initial state)
         self.delay = int(round(self.cfg.display.visual_delay_ms * 1e-3 * run.timeline.rate_hz))
-        self._delayed: list = []
-        self._latency = np.zeros(run.timeline.n_ticks + 1)
-        self.draw_every = self.draw_every_cfg or 1
-        self.switched_at: int | None = None
-        self._render = np.zeros(run.timeline.n_ticks + 1)
-        self._n_render = 0
+        self._delayed: list[np.ndarray] = []
         self._shots = {run.timeline.tick_of(t): t for t in self.screenshot_times}
-        self._pending_shots: list[tuple[float, object]] = []
-        self._abort_reason: str | None = None
-        self._pygame = self.window.pygame
-        self._stop_asked = False
-        self._warm_up()
-        self.pump.add(self._listen)
+        with self._cv:
+            self._alloc(run.timeline.n_ticks + 1)
+            self._newest = None
+            self._shot_queue = []
+        self._pending_shots = []
+        self._outcome = None
+        self._inline = not self._listening
+        if self._inline:  # driven with no window half (a sink check): on the window's thread
+            self.prepare()
 
-    def _warm_up(self) -> None:
-        """Draw the countdown digits and one scene frame before the clock starts (off screen:
-        nothing is flipped), so loading fonts and caches does not make the first ticks late."""
+    def on_frame(self, k: int, frame: np.ndarray) -> None:
+        if self._stop is not None:
+            raise self._stop
+        if self._stop_asked:
+            raise RunAborted("stopped by operator")
+        shot = k in self._shots
+        if self.delay:  # every tick's state is kept, handed over or not: the delay is ticks
+            self._delayed.append(frame.copy())
+            if len(self._delayed) > self.delay + 1:
+                self._delayed.pop(0)
+            shown = self._delayed[0]
+        else:
+            shown = frame
+        if shot:
+            self._shot_queue.append((k, shown.copy()))
+        if k % self.draw_every == 0 or shot:
+            item = (k, shown.copy(), float(frame[ch.WALL]), time.perf_counter())
+            with self._cv:
+                self._seq += 1
+                self._newest = (self._seq, *item)
+                self._handed += 1
+                self._last_k = k
+                self._cv.notify()
+        self.pump.pump()  # the events so far (on this thread only drained, see io_devices.sdl)
+        if self._stop_asked:
+            raise RunAborted("stopped by operator")
+
+    def stats(self) -> dict:
+        n = self._n
+        r = self._render[:n] * 1e3
+        lat = self._latency[:n] * 1e3 if self.clock is not None else np.zeros(0)
+        age = self._age[:n] * 1e3
+        wall_s = (self._last_k + 1) * self.timeline.dt / self._speed if self.clock else 0.0
+        return {
+            "input_to_flip_p50_ms": _pct(lat, 50),
+            "input_to_flip_p99_ms": _pct(lat, 99),
+            "input_to_flip_max_ms": float(lat.max()) if lat.size else float("nan"),
+            "vsync": self.window.vsync,
+            "visual_delay_ticks": self.delay,
+            "frames_handed": self._handed,
+            "frames_presented": n,
+            "frames_presented_per_s": n / wall_s if wall_s > 0 else float("nan"),
+            "frame_age_p50_ms": _pct(age, 50),
+            "frame_age_p99_ms": _pct(age, 99),
+            "frame_age_max_ms": float(age.max()) if age.size else float("nan"),
+            "render_frames": n,
+            "render_p50_ms": _pct(r, 50),
+            "render_p99_ms": _pct(r, 99),
+            "render_max_ms": float(r.max()) if r.size else float("nan"),
+            "draw_every": self.draw_every,
+            "window": [self.window.width, self.window.height],
+            "scene": getattr(self.scene, "name", type(self.scene).__name__),
+        }
+
+    def close(self, outcome: Outcome) -> None:
+        self._outcome = outcome
+        with self._cv:
+            self._cv.notify()
+        if self._inline:
+            self.finish()
+
+    # ------------------------------------------------------------------ the window's half
+    def prepare(self) -> None:
+        """Before the run, on the window's thread: fonts and the scene drawn once off the
+        screen (nothing is flipped, so loading them does not make the first ticks late),
+        and the operator's Esc listened for."""
         from scenes import overlay
         from scenes.state import SceneState
 
+        self._pygame = self.window.pygame
+        self._stop = None
+        self._stop_asked = False
         for n in range(1, 6):
             overlay.draw_countdown(self.window.canvas, n)
         self.scene.draw(self.window.canvas, SceneState.from_frame(np.zeros(ch.N_CHANNELS), 5))
+        self.pump.add(self._listen)
+        self._listening = True
 
     def _listen(self, events: list) -> None:
         """Every pump's events, not only this sink's own: notes an operator's stop."""
@@ -220,74 +331,126 @@ class DisplaySink(SinkBase):
             if e.type == pygame.QUIT or (e.type == pygame.KEYDOWN and e.key == pygame.K_ESCAPE):
                 self._stop_asked = True
 
-    def on_event(self, k: int, name: str, data: dict) -> None:
-        if name == "abort":
-            self._abort_reason = data.get("reason", "")
-
-    def on_frame(self, k: int, frame: np.ndarray) -> None:
+    def _state(self, frame: np.ndarray):
         from scenes.state import SceneState
 
-        shot = k in self._shots
-        if self.delay:  # every tick's state is kept, drawn or not: the delay is in ticks
-            self._delayed.append(SceneState.from_frame(frame,
-                                                       self.timeline.countdown(frame[ch.T])))
-            if len(self._delayed) > self.delay + 1:
-                self._delayed.pop(0)
-        if k % self.draw_every == 0 or shot:
-            t0 = time.perf_counter()
-            if self.delay:  # the state of tick k - delay (the first state until then)
-                state = self._delayed[0]
-            else:
-                state = SceneState.from_frame(frame, self.timeline.countdown(frame[ch.T]))
-            self.scene.draw(self.window.canvas, state)
-            self.window.flip()
-            t1 = time.perf_counter()
-            self._render[self._n_render] = t1 - t0
-            # from the start of this tick (the stick is read right after it) to the flip's
-            # return: what the display adds to the loop's own delay
-            c = self.clock
-            if c is not None:
-                self._latency[self._n_render] = t1 - (c.origin + frame[ch.WALL] / c.speed)
-            self._n_render += 1
-            if shot:
-                self._pending_shots.append((self._shots[k], self.window.surface.copy()))
-            if (
-                self.draw_every_cfg == 0
-                and self.switched_at is None
-                and self._n_render == self.AUTO_FRAMES
-                and np.median(self._render[: self._n_render]) > self.AUTO_BUDGET * self.timeline.dt
-            ):
-                self.draw_every = 2
-                self.switched_at = k
-        self.pump.pump()
-        if self._stop_asked:
-            raise RunAborted("stopped by operator")
+        return SceneState.from_frame(frame, self.timeline.countdown(frame[ch.T]))
 
-    def render_times(self) -> np.ndarray:
-        """Seconds per drawn frame (draw + flip), in order."""
-        return self._render[: self._n_render].copy()
+    def _take(self, timeout: float) -> tuple | None:
+        """The newest frame not yet shown, waiting at most ``timeout`` for one."""
+        with self._cv:
+            if self._newest is None or self._newest[0] == self._shown_seq:
+                self._cv.wait(timeout)
+            item = self._newest
+            if item is None or item[0] == self._shown_seq:
+                return None
+            self._shown_seq = item[0]
+            shots, self._shot_queue = self._shot_queue, []
+        if shots:
+            self._draw_shots(shots)
+        return item
 
-    def stats(self) -> dict:
-        r = self._render[: self._n_render] * 1e3
-        lat = self._latency[: self._n_render] * 1e3 if self.clock is not None else np.zeros(0)
-        return {
-            "input_to_flip_p50_ms": _pct(lat, 50),
-            "input_to_flip_p99_ms": _pct(lat, 99),
-            "input_to_flip_max_ms": float(lat.max()) if lat.size else float("nan"),
-            "vsync": self.window.vsync,
-            "visual_delay_ticks": self.delay,
-            "render_frames": int(r.size),
-            "render_p50_ms": _pct(r, 50),
-            "render_p99_ms": _pct(r, 99),
-            "render_max_ms": float(r.max()) if r.size else float("nan"),
-            "draw_every": self.draw_every,
-            "draw_every_switched_at_tick": self.switched_at,
-            "window": [self.window.width, self.window.height],
-            "scene": getattr(self.scene, "name", type(self.scene).__name__),
-        }
+    def _draw_shots(self, shots: list) -> None:
+        """The screenshot ticks' own states, drawn and kept (not flipped: the screen goes on
+        showing the newest frame)."""
+        for k, frame in shots:
+            self.scene.draw(self.window.canvas, self._state(frame))
+            self._pending_shots.append((self._shots[k], self.window.surface.copy()))
 
-    def close(self, outcome: Outcome) -> None:
+    def present(self, item: tuple) -> None:
+        """Draw and flip one handed-over frame and record it."""
+        _, k, frame, wall, handed = item
+        t0 = time.perf_counter()
+        self.scene.draw(self.window.canvas, self._state(frame))
+        self.window.flip()
+        t1 = time.perf_counter()
+        i = self._n
+        if i >= self._render.size:  # never: at most one flip per tick handed over
+            return
+        self._ticks[i] = k
+        self._render[i] = t1 - t0
+        self._age[i] = t1 - handed
+        # from the start of tick k (its stick is read right after it) to the flip's return:
+        # what the display adds to the loop's own delay
+        c = self.clock
+        self._latency[i] = t1 - (c.origin + wall / c.speed) if c is not None else 0.0
+        self._n = i + 1
+
+    def presented(self) -> tuple[np.ndarray, np.ndarray]:
+        """(tick shown, frame age in s) of every flip of the run, in order."""
+        return self._ticks[: self._n].copy(), self._age[: self._n].copy()
+
+    def serve(self, running: Callable[[], bool]) -> None:
+        """The window's half while ``running()``: the newest frame at the rate the window
+        can, the events pumped between flips; then the frames still waiting (screenshots)."""
+        try:
+            while True:
+                alive = running()
+                item = self._take(self.PUMP_S if alive else 0.0)
+                if item is not None:
+                    self.present(item)
+                self.pump.gather()  # the loop's thread drains SDL's queue at its next tick
+                if not alive and item is None:
+                    break
+        except KeyboardInterrupt:
+            self._stop = KeyboardInterrupt()
+            raise
+        except BaseException as exc:  # the scene failed: the loop ends the run with it
+            self._stop = exc
+            raise
+
+    def present_while(self, fly: Callable[[], Outcome]) -> Outcome:
+        """Run ``fly`` (the loop) on a thread of its own ("lrsim-tick": the clock raises
+        that thread's priority) and the window's half here, on the window's thread; the
+        loop's outcome, or its exception raised here. Ctrl-C here stops the loop at its next
+        tick as "interrupted"; the score screen follows on this thread."""
+        import sys
+        import threading
+
+        result: dict = {}
+
+        def tick_thread() -> None:
+            try:
+                result["outcome"] = fly()
+            except BaseException as exc:  # noqa: BLE001 - handed to the window's thread
+                result["error"] = exc
+
+        self.prepare()
+        old_switch = sys.getswitchinterval()
+        sys.setswitchinterval(self.SWITCH_INTERVAL_S)
+        t = threading.Thread(target=tick_thread, name="lrsim-tick", daemon=True)
+        failed: BaseException | None = None
+        try:
+            t.start()
+            try:
+                self.serve(t.is_alive)
+            except BaseException as exc:  # noqa: BLE001 - the loop ends first, then raise
+                failed = exc
+            while t.is_alive():
+                try:
+                    t.join(0.1)
+                except KeyboardInterrupt as exc:
+                    self._stop = KeyboardInterrupt()
+                    failed = failed or exc
+        finally:
+            sys.setswitchinterval(old_switch)
+        # the score (or the reason the run ended) as before, unless drawing itself failed
+        self.finish(score=failed is None or isinstance(failed, KeyboardInterrupt))
+        if "error" in result:
+            raise result["error"]
+        if failed is not None:
+            raise failed
+        return result["outcome"]
+
+    def finish(self, score: bool = True) -> None:
+        """After the run, on the window's thread: the screenshots saved, the operator's keys
+        left to the score screen, which follows (``show_score``)."""
         self.pump.remove(self._listen)  # the score screen reads its own keys
+        self._listening = False
+        with self._cv:
+            shots, self._shot_queue = self._shot_queue, []
+        if shots and self.window.open:
+            self._draw_shots(shots)
         if self.screenshot_dir and self._pending_shots:
             os.makedirs(self.screenshot_dir, exist_ok=True)
             for t, surf in self._pending_shots:
@@ -297,7 +460,8 @@ class DisplaySink(SinkBase):
                 self._pygame.image.save(surf, name)
                 self.saved.append(name)
         self._pending_shots = []
-        if not self.show_score or not self.window.open:
+        outcome = self._outcome
+        if outcome is None or not (score and self.show_score and self.window.open):
             return
         from scenes import overlay
 

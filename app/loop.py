@@ -128,11 +128,17 @@ def run(
     posted: list[tuple[str, dict]] = []
     info.post = lambda name, data=None: posted.append((name, dict(data or {})))
     started: list[Sink] = []
+    prepare = getattr(clock, "prepare", None)
     try:
+        if prepare is not None:  # a real-time run's requests to the OS: slow, so before the
+            prepare()  # sinks start (the motion stream's start pose must not pause)
         for s in all_sinks:
             s.start(info)
             started.append(s)
     except BaseException as exc:  # a sink that cannot start: close the ones that did
+        stop = getattr(clock, "stop", None)
+        if stop is not None:  # what the clock asked of the OS is given back
+            stop()
         failed = Outcome(0, False, f"error: {type(exc).__name__}: {exc}", score.metrics(), {})
         for s in reversed(started):
             try:

@@ -54,7 +54,9 @@ class RunSpec:
     duration_s: float | None = None  # default timing.duration_s (a replay: the recording's)
     realtime: bool = False  # the wall clock (lab, --realtime), else the simulated clock
     speed: float = 1.0  # run seconds per wall second (a replay at --speed X)
-    rt_priority: int = 0  # SCHED_FIFO priority of the loop (0: normal priority)
+    #: SCHED_FIFO priority of a real-time run's tick thread (0: normal priority; None: the
+    #: config's ``timing.rt_priority``)
+    rt_priority: int | None = None
     window: bool = False  # show the scene in a window (the lab's display sink)
     time_bar: bool = False  # a replay's time bar over the scene
     show_score: bool = True  # the score screen after the run
@@ -160,8 +162,9 @@ def make_clock(spec: RunSpec):
     rate = spec.config.timing.rate_hz
     if not spec.realtime:
         return SimClock(rate)
+    prio = spec.config.timing.rt_priority if spec.rt_priority is None else spec.rt_priority
     return WallClock(rate, speed=spec.speed, capacity=spec.config.timing.ticks(
-        spec.run_duration_s), realtime_priority=spec.rt_priority)
+        spec.run_duration_s), realtime_priority=prio)
 
 
 def make_scene(spec: RunSpec, window):
@@ -272,18 +275,23 @@ def fly(spec: RunSpec, rig: Rig | None = None, *, source: Source | None = None,
                     publisher.shutdown()
                 source.close()
                 raise
-        outcome = run(
-            spec.config, clock or make_clock(spec), source, [*made, *sinks], seed=_seed(spec),
-            duration_s=spec.run_duration_s, meta=_meta(spec),
-            judge=lambda timing, ticks: judge(timing, spec.config.quality, ticks=ticks,
-                                              motion=spec.motion is not None),
-        )
+        def loop() -> Outcome:
+            return run(
+                spec.config, clock or make_clock(spec), source, [*made, *sinks],
+                seed=_seed(spec), duration_s=spec.run_duration_s, meta=_meta(spec),
+                judge=lambda timing, ticks: judge(timing, spec.config.quality, ticks=ticks,
+                                                  motion=spec.motion is not None),
+            )
+
+        # with a window: the loop on a tick thread of its own, the window's half of the
+        # display here, on the thread that owns the window (app.display.DisplaySink)
+        shown = getattr(display, "sink", display)
+        outcome = shown.present_while(loop) if shown is not None else loop()
     finally:
         for w in own:
             w.close()
     if share is not None:
         outcome.metrics["var_remnant_over_var_u"] = share.ratio()
-    shown = getattr(display, "sink", display)
     outcome.timing["screenshots"] = list(shown.saved) if shown is not None else []
     return outcome
 

@@ -64,7 +64,7 @@ class JoystickSource:
 
     def _open(self) -> None:
         pygame = init_pygame()
-        pygame.event.pump()  # lets SDL notice devices plugged in since the last look
+        self._pump.update_joysticks()  # lets SDL notice devices plugged in since the last look
         n = pygame.joystick.get_count()
         if self.index >= n:
             seen = ", ".join(f"{d['index']}: {d['name']}" for d in list_joysticks()) or "none"
@@ -104,10 +104,10 @@ class JoystickSource:
             self._open()
 
     def read(self, frame: np.ndarray) -> float:
-        # pump SDL right before reading: the axis is then microseconds old, not the ~8 ms
-        # since the display's pump after the previous frame (the listeners still get every
-        # event, an unplug included)
-        self._pump.pump()
+        # SDL's joystick state updated right before reading, and the queue drained (the
+        # listeners get every event, an unplug included): the axis is then microseconds old,
+        # not the ~8 ms since the display's drain after the previous frame
+        self._pump.update_joysticks()
         if self._lost:
             raise RunAborted("joystick lost")
         return self.mapping.axis_to_deflection(

@@ -11,33 +11,10 @@ the virtual stick lives in pygame's SDL.
 from __future__ import annotations
 
 import ctypes
-import glob
-import os
-import sys
+
+from io_devices.sdl import find_sdl_library  # noqa: F401 - where it lived first
 
 SDL_JOYSTICK_TYPE_FLIGHT_STICK = 4
-
-
-def find_sdl_library() -> str:
-    """The path of the SDL2 shared library that pygame uses."""
-    import pygame
-
-    pkg = os.path.dirname(pygame.__file__)
-    site = os.path.dirname(pkg)
-    patterns = [
-        os.path.join(site, "pygame_ce.libs", "libSDL2-*.so*"),
-        os.path.join(site, "pygame.libs", "libSDL2-*.so*"),
-        os.path.join(pkg, ".dylibs", "libSDL2*.dylib"),
-        os.path.join(pkg, "SDL2.dll"),
-        os.path.join(pkg, "libSDL2*.so*"),
-    ]
-    for pat in patterns:
-        hits = sorted(glob.glob(pat))
-        if hits:
-            return hits[0]
-    # A pygame built against the system SDL: the loaded library is found by name.
-    name = {"win32": "SDL2.dll", "darwin": "libSDL2.dylib"}.get(sys.platform, "libSDL2-2.0.so.0")
-    return name
 
 
 def _load() -> ctypes.CDLL:

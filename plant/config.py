@@ -30,6 +30,9 @@ class Timing:
     duration_s: float = field(default=60.0, metadata=pos())
     measurement_start_s: float = field(default=5.0, metadata=rng(0.0))
     block_s: float = field(default=0.5, metadata=rng(0.0, 1.0, lo_open=True))
+    # a real-time run's tick thread under SCHED_FIFO at this priority, its memory locked
+    # (app.clock.RealTime); 0: normal priority
+    rt_priority: int = field(default=10, metadata=rng(0, 99))
 
     @property
     def dt(self) -> float:

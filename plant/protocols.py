@@ -73,6 +73,8 @@ class Clock(Protocol):
     speed: float  # run seconds per wall second (a replay at --speed X)
     origin: float  # time.perf_counter at wall 0, once started (tick k's wall w: origin + w/speed)
 
+    # optional: ``prepare()``, on the ticking thread before the sinks start (a real-time
+    # clock's requests to the OS, which take a while), and ``stop()`` (gives them back)
     def start(self) -> None: ...
 
     def wait(self, k: int) -> float:

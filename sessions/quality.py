@@ -2,7 +2,8 @@
 
 A study is only as good as its worst run, so every run carries a verdict from thresholds in
 the config (``quality``): late ticks (a tick that starts more than the clock's late threshold,
-2 ms, after its due time), the worst lateness, the display falling back to every other tick,
+2 ms, after its due time), the worst lateness, a display that presented fewer frames a second than
+``display_min_fps``,
 and a motion stream that was asked for but not connected or lost messages. ``degraded``
 says "look at this run", ``invalid`` "do not count it" (a protocol may repeat it). A run on
 the simulated clock has no timing to judge: ``ok``.
@@ -25,6 +26,9 @@ class Quality:
     degraded_max_late_ms: float = field(default=2.0, metadata=rng(0.0))
     invalid_late_fraction: float = field(default=0.01, metadata=rng(0.0, 1.0))
     invalid_max_late_ms: float = field(default=50.0, metadata=rng(0.0))
+    # the display presented fewer frames a second than this (it runs beside the loop and
+    # shows the newest frame at the rate it can): the verdict ``display_fallback``
+    display_min_fps: float = field(default=50.0, metadata=rng(0.0))
     display_fallback: str = field(default="degraded", metadata={"choices": VERDICTS})
     motion_lost: str = field(default="invalid", metadata={"choices": VERDICTS})
 
@@ -57,9 +61,11 @@ def judge(timing: dict, q: Quality, *, ticks: int, motion: bool = False) -> dict
         say("invalid", f"a tick {max_late:.1f} ms late (limit {q.invalid_max_late_ms:g} ms)")
     elif max_late > q.degraded_max_late_ms:
         say("degraded", f"a tick {max_late:.1f} ms late (limit {q.degraded_max_late_ms:g} ms)")
-    if timing.get("draw_every_switched_at_tick") is not None and q.display_fallback != "ok":
-        say(q.display_fallback, "the display fell back to every other tick at tick "
-                                f"{timing['draw_every_switched_at_tick']}")
+    fps = timing.get("frames_presented_per_s")
+    if fps is not None and q.display_fallback != "ok" and not fps >= q.display_min_fps:
+        say(q.display_fallback, f"the display presented {fps:.1f} frames a second "
+                                f"({timing.get('frames_presented')} frames; limit "
+                                f"{q.display_min_fps:g})")
     if motion and q.motion_lost != "ok":
         if not timing.get("motion_connected"):
             say(q.motion_lost, "the motion bridge was not connected")

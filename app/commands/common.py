@@ -79,18 +79,19 @@ def add_rt_priority_arg(p: argparse.ArgumentParser, when: str = "") -> None:
     p.add_argument(
         "--rt-priority",
         type=int,
-        default=0,
+        default=None,
         metavar="N",
-        help=f"{when}run the loop under SCHED_FIFO priority N (1-99; Linux, needs "
-        "CAP_SYS_NICE or an rtprio limit): ticks stay on time on a busy machine. Default 0: "
-        "normal priority",
+        help=f"{when}run the tick loop under SCHED_FIFO priority N (1-99; Linux, needs "
+        "CAP_SYS_NICE or an rtprio limit) with its memory locked: ticks stay on time on a busy "
+        "machine (where refused: one warning, and the run's timing says so). Default "
+        "timing.rt_priority (10); 0: normal priority",
     )
 
 
-def check_rt_priority(priority: int) -> None:
+def check_rt_priority(priority: int | None) -> None:
     from app.errors import UsageError
 
-    if not (0 <= priority <= 99):
+    if priority is not None and not (0 <= priority <= 99):
         raise UsageError(f"--rt-priority {priority}: must be within 0..99")
 
 

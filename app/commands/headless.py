@@ -68,7 +68,7 @@ def main(args: argparse.Namespace) -> int:
     if args.pilot is not None:
         cfg = cfg.replace(**{"pilot.model": args.pilot})
     spec = RunSpec(cfg, input="model", seed=args.seed, realtime=args.realtime,
-                   rt_priority=args.rt_priority if args.realtime else 0, record=args.record,
+                   rt_priority=args.rt_priority if args.realtime else None, record=args.record,
                    motion=args.motion, lsl=args.lsl, lsl_wait_s=lsl_wait)
     outcome = fly(spec)
     print_summary(spec, outcome, summary(spec, outcome), as_json=args.json)

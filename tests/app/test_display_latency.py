@@ -7,7 +7,10 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
+
+from app.display import DisplaySink
 
 
 class StateLog:
@@ -24,18 +27,33 @@ class StateLog:
 
 
 @pytest.mark.parametrize("delay_ms, ticks", [(0.0, 0), (40.0, 4), (45.0, 4), (10.0, 1)])
-def test_the_scene_draws_the_state_of_tick_k_minus_the_delay(cfg, delay_ms, ticks):
+def test_the_scene_draws_the_state_of_tick_k_minus_the_delay(cfg, delay_ms, ticks,
+                                                            monkeypatch):
     from app.runs import Rig, RunSpec, fly, open_window
 
     c = cfg.replace(**{"display.width": 320, "display.height": 180, "display.draw_every": 1,
                        "display.score_seconds": 0.0, "display.visual_delay_ms": delay_ms})
     scene = StateLog()
+    sinks = []
+    orig = DisplaySink.present
+
+    def present(sink, item):  # the tick of every flip, as the display records it
+        sinks.append(sink)
+        return orig(sink, item)
+
+    monkeypatch.setattr(DisplaySink, "present", present)
     with Rig(window=open_window(c)) as rig:
         out = fly(RunSpec(c, input="model", duration_s=0.3, realtime=True, window=True), rig,
                   scene=scene)
     assert out.complete and out.timing["visual_delay_ticks"] == ticks
-    drawn = scene.t[1:]  # the first draw is the warm-up's, before tick 0
-    want = [0.01 * max(0, k - ticks) for k in range(30)]
+    assert out.timing["frames_handed"] == 30
+    shown, _ = sinks[0].presented()
+    assert shown.size == out.timing["frames_presented"] >= 1
+    # the display shows the newest tick it can, each flip a later one than the last; every
+    # flip of tick k draws the state of tick k - delay (the first draw is the warm-up's)
+    assert (np.diff(shown) > 0).all()
+    drawn = scene.t[1:]
+    want = [0.01 * max(0, k - ticks) for k in shown]
     assert drawn == pytest.approx(want, abs=1e-12)
 
 

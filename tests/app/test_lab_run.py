@@ -8,6 +8,7 @@ import subprocess
 import sys
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
 
@@ -49,8 +50,10 @@ def test_scripted_model_run_with_scene_and_screenshots(tmp_path):
     assert out["input"] == {"input": "model", "pilot": "FB", "remnant": True, "seed": 0}
     t = out["timing"]
     assert t["clock"] == "wall" and t["ticks_timed"] == 150
-    assert t["render_frames"] >= 75  # every tick, or every other if drawing did not fit
-    assert t["draw_every"] in (1, 2) and t["render_p99_ms"] > 0
+    # every tick handed to the display, which presents the newest at the rate it can
+    assert t["frames_handed"] == 150 and 1 <= t["frames_presented"] <= 150
+    assert t["draw_every"] == 1 and t["render_p99_ms"] > 0
+    assert 0 < t["frame_age_p50_ms"] <= t["frame_age_p99_ms"] <= t["frame_age_max_ms"]
     assert t["window"] == [640, 360] and t["scene"] == "outside"
     files = sorted(os.listdir(shots))
     assert files == ["outside_t000.50.png", "outside_t001.20.png"]
@@ -136,8 +139,8 @@ def test_headless_realtime_never_imports_pygame():
 
 
 class SlowScene:
-    """The real outside scene plus 5 ms of extra work per frame: a display too slow for
-    100 Hz (sleep never returns early, so the median is surely above the 4 ms budget)."""
+    """The real outside scene plus 20 ms of extra work per frame: a display too slow for
+    100 Hz (sleep never returns early, so every frame takes more than 20 ms)."""
 
     name = "slow"
 
@@ -150,12 +153,33 @@ class SlowScene:
         import time
 
         self.inner.draw(canvas, state)
-        time.sleep(0.005)
+        time.sleep(0.02)
 
 
-def test_display_drops_to_every_other_tick_when_drawing_does_not_fit(cfg):
+class Presented:
+    """Catches the display sink ``fly`` makes, to read its record of every flip."""
+
+    def __init__(self, monkeypatch) -> None:
+        import app.display as display
+
+        self.sinks: list = []
+        orig = display.DisplaySink.start
+
+        def start(sink, run):
+            self.sinks.append(sink)
+            return orig(sink, run)
+
+        monkeypatch.setattr(display.DisplaySink, "start", start)
+
+
+def test_a_display_too_slow_for_every_tick_shows_the_newest_frames(cfg, monkeypatch):
+    """The display runs beside the loop: a scene slower than a tick is not drawn for every
+    tick (the loop hands every tick over and goes on), each flip shows a newer tick than
+    the last, and each frame is older than the scene's own 20 ms. ``draw_every: 2`` hands
+    over the even ticks only."""
     from app.runs import Rig, RunSpec, fly, open_window
 
+    seen = Presented(monkeypatch)
     c = cfg.replace(**{"display.score_seconds": 0.0, "display.width": 320, "display.height": 180})
     lab = RunSpec(c, input="model", realtime=True, window=True)
     with Rig(window=open_window(c)) as rig:
@@ -163,9 +187,18 @@ def test_display_drops_to_every_other_tick_when_drawing_does_not_fit(cfg):
         fixed = fly(replace(lab, config=c.replace(**{"display.draw_every": 2}), duration_s=0.5),
                     rig)
     t = out.timing
-    assert out.complete and t["draw_every"] == 2 and t["draw_every_switched_at_tick"] == 99
-    assert t["render_frames"] == 100 + 30  # ticks 0-99, then the even ticks 100-158
-    assert fixed.timing["draw_every"] == 2 and fixed.timing["render_frames"] == 25
+    assert out.complete and t["frames_handed"] == 160 and t["draw_every"] == 1
+    ticks, ages = seen.sinks[0].presented()
+    assert t["frames_presented"] == t["render_frames"] == ticks.size
+    assert 1 <= ticks.size <= 1.62 / 0.02 + 1  # one frame per 20 ms of a 1.6 s run at most
+    assert (np.diff(ticks) > 0).all() and 0 <= ticks[0] and ticks[-1] <= 159
+    assert (ages > 0.02).all() and t["frame_age_p50_ms"] > 20.0
+    assert t["render_p50_ms"] > 20.0
+    assert t["frames_presented_per_s"] == pytest.approx(ticks.size / 1.6)
+    f = fixed.timing
+    assert f["draw_every"] == 2 and f["frames_handed"] == 25
+    fticks, _ = seen.sinks[1].presented()
+    assert fticks.size == f["frames_presented"] >= 1 and (fticks % 2 == 0).all()
 
 
 def test_bench_render_measures_both_canvases_on_the_same_frames(capsys):

@@ -13,7 +13,8 @@ from sessions.quality import Quality, judge
 Q = Quality()
 #: A 20 s run's timing as the wall clock and the display record it (lrsim run --json).
 CLEAN = {"clock": "wall", "late_ticks": 0, "lateness_max_ms": 0.02, "period_err_p99_ms": 0.01,
-         "draw_every_switched_at_tick": None, "motion_connected": True, "motion_dropped": 0}
+         "frames_presented": 2000, "frames_presented_per_s": 100.0, "motion_connected": True,
+         "motion_dropped": 0}
 
 
 @pytest.mark.parametrize("change, motion, verdict, words", [
@@ -24,7 +25,14 @@ CLEAN = {"clock": "wall", "late_ticks": 0, "lateness_max_ms": 0.02, "period_err_
     ({"late_ticks": 54, "lateness_max_ms": 84.0}, False, "invalid", "84.0 ms late"),
     ({"late_ticks": 21, "lateness_max_ms": 3.0}, False, "invalid", "21 late ticks of 2000"),
     ({"late_ticks": 20, "lateness_max_ms": 3.0}, False, "degraded", "3.0 ms late"),
-    ({"draw_every_switched_at_tick": 99}, False, "degraded", "every other tick at tick 99"),
+    # the display beside the loop presents the newest frame at the rate it can: below
+    # quality.display_min_fps (50) the run is display_fallback (degraded)
+    ({"frames_presented": 980, "frames_presented_per_s": 49.0}, False, "degraded",
+     "presented 49.0 frames a second (980 frames; limit 50)"),
+    ({"frames_presented": 1000, "frames_presented_per_s": 50.0}, False, "ok", None),
+    ({"frames_presented": 0, "frames_presented_per_s": float("nan")}, False, "degraded",
+     "presented nan frames a second (0 frames"),
+    ({"frames_presented": None, "frames_presented_per_s": None}, False, "ok", None),  # no window
     ({"motion_connected": False}, True, "invalid", "not connected"),
     ({"motion_connected": False}, False, "ok", None),  # no motion asked for
     ({"motion_dropped": 3}, True, "invalid", "3 motion messages dropped"),
@@ -41,7 +49,7 @@ def test_verdicts_of_recorded_timings(change, motion, verdict, words):
 def test_the_simulated_clock_has_nothing_to_judge_and_thresholds_are_the_configs():
     assert judge({"clock": "simulated", "late_ticks": 99}, Q, ticks=100)["verdict"] == "ok"
     lax = Quality(display_fallback="ok", degraded_max_late_ms=10.0, invalid_max_late_ms=100.0)
-    v = judge({**CLEAN, "lateness_max_ms": 84.0, "draw_every_switched_at_tick": 5}, lax,
+    v = judge({**CLEAN, "lateness_max_ms": 84.0, "frames_presented_per_s": 5.0}, lax,
               ticks=2000)
     assert v["verdict"] == "degraded" and len(v["verdict_reasons"]) == 1
 

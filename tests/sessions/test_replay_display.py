@@ -99,9 +99,11 @@ def test_replay_at_speed_20_draws_the_time_bar_and_saves_screenshots(
     t = out["timing"]
     assert t["clock"] == "wall" and t["speed"] == 20.0 and t["ticks_timed"] == 300
     assert t["window"] == [W, H] and t["scene"] == scene
-    # drawn every 20th tick (about 100 frames a second of wall time), plus the two
-    # screenshot ticks (75, 250) and the last one (299): 15 + 3
-    assert t["replay_draw_every_tick"] == 20 and t["render_frames"] == 18
+    # every 20th tick handed to the display (about 100 frames a second of wall time), plus
+    # the two screenshot ticks (75, 250) and the last one (299): 15 + 3; it presents the
+    # newest of them at the rate it can
+    assert t["replay_draw_every_tick"] == 20 and t["frames_handed"] == 18
+    assert 1 <= t["frames_presented"] == t["render_frames"] <= 18
     # the replayed physics is the recorded one
     rec = read_run(short_run).footer["metrics"]
     assert out["rms_ey_m"] == rec["rms_ey_m"] and out["max_ey_m"] == rec["max_ey_m"]
