@@ -7,6 +7,7 @@ import math
 import os
 import sys
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -36,6 +37,37 @@ class SimClock:
 
     def stats(self) -> dict:
         return {"clock": "simulated", "late_ticks": 0}
+
+
+def absolute_sleep() -> Callable[[float], None] | None:
+    """``sleep_until(t)``: sleep until ``time.perf_counter()`` reaches t, with
+    ``clock_nanosleep(CLOCK_MONOTONIC, TIMER_ABSTIME)`` (perf_counter is CLOCK_MONOTONIC on
+    Linux); it releases the interpreter while it sleeps. None where that is not so."""
+    if not sys.platform.startswith("linux"):
+        return None
+    if time.get_clock_info("perf_counter").implementation != "clock_gettime(CLOCK_MONOTONIC)":
+        return None
+    try:
+        import ctypes
+
+        class Timespec(ctypes.Structure):
+            _fields_ = [("tv_sec", ctypes.c_long), ("tv_nsec", ctypes.c_long)]
+
+        fn = ctypes.CDLL(None, use_errno=True).clock_nanosleep
+        fn.argtypes = [ctypes.c_int, ctypes.c_int, ctypes.POINTER(Timespec), ctypes.c_void_p]
+        fn.restype = ctypes.c_int
+    except (OSError, AttributeError):
+        return None
+    clock_monotonic, timer_abstime = 1, 1
+    ts = Timespec()
+    ref = ctypes.byref(ts)
+
+    def sleep_until(t: float) -> None:
+        ns = int(t * 1e9)
+        ts.tv_sec, ts.tv_nsec = divmod(ns, 1_000_000_000)
+        fn(clock_monotonic, timer_abstime, ref, None)  # EINTR: the caller spins the rest
+
+    return sleep_until
 
 
 def lower_timer_slack() -> bool:
@@ -257,9 +289,12 @@ class WallClock(TickRecorder):
     #: wake-ups here are mostly within 0.1-0.2 ms (worst seen 0.66 ms late over 2000 ticks,
     #: still far below the 2 ms late threshold); 1 ms of spin cost 10 % of a core for nothing.
     SPIN_S = 0.0005
-    #: Spin this long before a deadline under SCHED_FIFO: its wake-ups are then within about
-    #: 0.1 ms here (measured).
-    SPIN_FIFO_S = 0.0003
+    #: Under SCHED_FIFO no spin: the thread sleeps until the deadline itself
+    #: (``clock_nanosleep`` with an absolute time, which releases the interpreter) and the
+    #: kernel wakes it there within some microseconds. A spin would hold the interpreter
+    #: the display's thread shares, which may then force this thread to hand it over and
+    #: wait for a thread of normal priority to take it.
+    SPIN_FIFO_S = 0.0
 
     def __init__(
         self,
@@ -279,6 +314,7 @@ class WallClock(TickRecorder):
         self.spin_s = self.SPIN_S if spin_s is None else spin_s
         self.realtime_priority = realtime_priority
         self._rt: RealTime | None = None
+        self._sleep_until: Callable[[float], None] | None = None
         self.priority = "normal"
         self.memory_lock = "not asked"
         self.gc_state = "running"
@@ -302,6 +338,7 @@ class WallClock(TickRecorder):
         self.gc_state = got["gc"]
         if self._rt.fifo and self.spin_arg is None:
             self.spin_s = self.SPIN_FIFO_S
+            self._sleep_until = absolute_sleep()
 
     def start(self) -> None:
         self.prepare()
@@ -319,9 +356,12 @@ class WallClock(TickRecorder):
     def wait(self, k: int) -> float:
         deadline = self._t0 + k * self.dt / self.speed
         clock = time.perf_counter
-        left = deadline - clock()
-        if left > self.spin_s:
-            time.sleep(left - self.spin_s)
+        if self._sleep_until is not None:  # SCHED_FIFO: the kernel wakes us at the deadline
+            self._sleep_until(deadline)
+        else:
+            left = deadline - clock()
+            if left > self.spin_s:
+                time.sleep(left - self.spin_s)
         now = clock()
         while now < deadline:
             now = clock()

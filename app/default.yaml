@@ -77,6 +77,9 @@ display:                  # SPEC §11
   draw_every: 0           # hand every tick's frame to the display (0 or 1) or the even
                           # ticks' (2); the display, beside the loop, shows the newest
                           # frame at the rate it can
+  draw_priority: 5        # while the tick has SCHED_FIFO the display's thread runs at
+                          # SCHED_FIFO 5 (below it): the two share the interpreter lock, and a
+                          # preempted display holding it would make ticks late; 0: normal
   vsync: false            # present on the vertical sync (monitors that tear; the flip waits)
   visual_delay_ms: 0.0    # show each frame this much later (whole ticks; the paper's ~40 ms)
   measured_latency_ms: -1.0  # stick -> light, from a photodiode (lrsim latency-test); -1: not

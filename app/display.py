@@ -18,6 +18,7 @@ joystick updates SDL's joystick state and drains again to read).
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import time
@@ -175,6 +176,10 @@ class DisplaySink(SinkBase):
 
     #: The window's half pumps the events at least this often while no frame comes.
     PUMP_S = 0.005
+    #: A draw starts only this much more than its expected cost before the next tick is
+    #: due, else just after that tick (``_clear_of_the_tick``).
+    GUARD_S = 0.0005
+    AFTER_S = 0.0003
     #: The interpreter's switch interval while the two halves share it: a tick that wakes
     #: while the display runs Python gets the interpreter within about this long (the
     #: default 5 ms would make it that late).
@@ -215,6 +220,9 @@ class DisplaySink(SinkBase):
         self._outcome: Outcome | None = None
         self._listening = False
         self._inline = False
+        self._fifo = None
+        self._prio_set = False
+        self.draw_priority = "normal"
         self._alloc(1)
 
     def _alloc(self, n: int) -> None:
@@ -225,9 +233,13 @@ class DisplaySink(SinkBase):
         self._n = 0
         self._handed = 0
         self._last_k = -1
+        self._draw_est = 0.0
 
     # ------------------------------------------------------------------ the tick's half
     def start(self, run: RunInfo) -> None:
+        self._inline = not self._listening
+        if self._inline:  # driven with no window half (a sink check): on the window's thread
+            self.prepare()
         self.timeline = run.timeline
         self.clock = run.clock
         self._speed = float(getattr(run.clock, "speed", 1.0) or 1.0)
@@ -242,9 +254,6 @@ class DisplaySink(SinkBase):
             self._shot_queue = []
         self._pending_shots = []
         self._outcome = None
-        self._inline = not self._listening
-        if self._inline:  # driven with no window half (a sink check): on the window's thread
-            self.prepare()
 
     def on_frame(self, k: int, frame: np.ndarray) -> None:
         if self._stop is not None:
@@ -296,6 +305,7 @@ class DisplaySink(SinkBase):
             "render_p99_ms": _pct(r, 99),
             "render_max_ms": float(r.max()) if r.size else float("nan"),
             "draw_every": self.draw_every,
+            "display_priority": self.draw_priority,
             "window": [self.window.width, self.window.height],
             "scene": getattr(self.scene, "name", type(self.scene).__name__),
         }
@@ -318,6 +328,10 @@ class DisplaySink(SinkBase):
         self._pygame = self.window.pygame
         self._stop = None
         self._stop_asked = False
+        self.clock = None  # the run's, once its loop has started (``start``)
+        self._prio_set = False
+        self._fifo: tuple | None = None
+        self.draw_priority = "normal"
         for n in range(1, 6):
             overlay.draw_countdown(self.window.canvas, n)
         self.scene.draw(self.window.canvas, SceneState.from_frame(np.zeros(ch.N_CHANNELS), 5))
@@ -362,8 +376,16 @@ class DisplaySink(SinkBase):
         _, k, frame, wall, handed = item
         t0 = time.perf_counter()
         self.scene.draw(self.window.canvas, self._state(frame))
-        self.window.flip()
+        td = time.perf_counter()
+        if self.window.vsync:  # a driver may spin for the vertical blank: not under FIFO
+            with self._normal_priority():
+                self.window.flip()
+        else:
+            self.window.flip()
         t1 = time.perf_counter()
+        # the draw's cost as the guard before the next one sees it: the last draws' worst,
+        # slowly forgotten
+        self._draw_est = max(td - t0, self._draw_est * 0.95)
         i = self._n
         if i >= self._render.size:  # never: at most one flip per tick handed over
             return
@@ -380,12 +402,81 @@ class DisplaySink(SinkBase):
         """(tick shown, frame age in s) of every flip of the run, in order."""
         return self._ticks[: self._n].copy(), self._age[: self._n].copy()
 
+    def _clear_of_the_tick(self) -> None:
+        """Before drawing: if the next tick is due sooner than a draw takes (drawing holds
+        the interpreter, which that tick needs), sleep until just after it and draw its
+        newer frame instead. Only where a draw fits well within a tick."""
+        c = self.clock
+        if c is None or not getattr(c, "realtime", False) or not self._n:
+            return
+        period = self.timeline.dt / c.speed
+        need = self._draw_est + self.GUARD_S
+        if need > 0.5 * period:
+            return
+        now = time.perf_counter()
+        left = period - ((now - c.origin) % period)
+        if left < need:
+            time.sleep(left + self.AFTER_S)
+
+    def _raise_priority(self) -> None:
+        """The window's thread under SCHED_FIFO ``display.draw_priority`` (below the tick's)
+        for the run, once the tick's thread has SCHED_FIFO: a priority ceiling for the
+        interpreter lock the two threads share. A display thread at normal priority that is
+        preempted while it holds the lock (drawing is Python) keeps the FIFO tick waiting:
+        measured beside other load, ticks up to 20 ms late. It takes the CPU only to draw
+        (a millisecond or two a frame); in a flip it waits for the X server, which gets the
+        CPU meanwhile. With ``display.vsync`` the flip is at normal priority (a GL driver
+        may spin for the vertical blank), and it must then take the lock back at normal
+        priority: a run with vsync may see that inversion again."""
+        self._fifo = None
+        c = self.clock
+        tick = getattr(c, "priority", "") or ""
+        want = int(self.cfg.display.draw_priority)
+        if want <= 0 or not tick.startswith("SCHED_FIFO") or not hasattr(os, "sched_setscheduler"):
+            self.draw_priority = "normal"
+            return
+        prio = max(1, min(want, int(tick.split()[1]) - 1))
+        try:
+            old = (os.sched_getscheduler(0), os.sched_getparam(0))
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(prio))
+        except (OSError, ValueError):
+            self.draw_priority = "normal (refused)"
+            return
+        self._fifo = (prio, old)
+        self.draw_priority = f"SCHED_FIFO {prio}" + (" (normal in flips)"
+                                                      if self.window.vsync else "")
+
+    def _restore_priority(self) -> None:
+        if self._fifo is not None:
+            try:
+                os.sched_setscheduler(0, self._fifo[1][0], self._fifo[1][1])
+            except OSError:
+                pass
+            self._fifo = None
+
+    @contextlib.contextmanager
+    def _normal_priority(self):
+        fifo = self._fifo
+        if fifo is None:
+            yield
+            return
+        os.sched_setscheduler(0, fifo[1][0], fifo[1][1])
+        try:
+            yield
+        finally:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(fifo[0]))
+
     def serve(self, running: Callable[[], bool]) -> None:
         """The window's half while ``running()``: the newest frame at the rate the window
         can, the events pumped between flips; then the frames still waiting (screenshots)."""
         try:
             while True:
+                if not self._prio_set and self.clock is not None:
+                    self._prio_set = True  # the tick's clock has its priority by now
+                    self._raise_priority()
                 alive = running()
+                if alive:
+                    self._clear_of_the_tick()
                 item = self._take(self.PUMP_S if alive else 0.0)
                 if item is not None:
                     self.present(item)
@@ -398,6 +489,8 @@ class DisplaySink(SinkBase):
         except BaseException as exc:  # the scene failed: the loop ends the run with it
             self._stop = exc
             raise
+        finally:
+            self._restore_priority()
 
     def present_while(self, fly: Callable[[], Outcome]) -> Outcome:
         """Run ``fly`` (the loop) on a thread of its own ("lrsim-tick": the clock raises

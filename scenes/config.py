@@ -26,6 +26,10 @@ class Display:
     camera_pitch_deg: float = field(default=8.0, metadata=rng(-45.0, 45.0))
     score_seconds: float = field(default=3.0, metadata=rng(0.0))
     draw_every: int = field(default=0, metadata=rng(0, 2))
+    # the display's thread under SCHED_FIFO at this priority (kept below the tick's) during
+    # a run whose tick has SCHED_FIFO; normal priority between runs (and in a vsync flip).
+    # 0: normal priority throughout (app.display.DisplaySink._raise_priority)
+    draw_priority: int = field(default=5, metadata=rng(0, 98))
     # present on the monitor's vertical sync (for monitors that tear; the flip then waits)
     vsync: bool = False
     # show every frame this much later (whole ticks): replicates the paper's ~40 ms visual

@@ -3,7 +3,8 @@
 The outside view's sky and ground are strips parallel to the horizon. As pygame polygons a
 rolled strip costs one scan line per screen row it touches, for each of ~24 strips (1.5 to
 3.5 ms a frame at 1280x720); filled here row by row in one pass, as runs of one colour, the
-whole window costs about as much as one ``Surface.fill``.
+whole window costs about as much as one ``Surface.fill``. The fills release the interpreter
+(``nogil``): the display draws beside the loop's thread, which must never wait long for it.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ import numpy as np
 from plant.jit import njit
 
 
-@njit
+@njit(nogil=True)
 def fill_strips_impl(px, w, ox, oy, nx, ny, edges, colors):
     """Paint the first ``w`` pixels of every row of ``px`` (a C-contiguous (height, pitch)
     uint32 view of a 32-bit surface, so each run is one vectorised store) with the colour of
@@ -72,7 +73,7 @@ def fill_strips(
     )
 
 
-@njit
+@njit(nogil=True)
 def draw_segments_impl(px, w, x0, y0, x1, y1, color):
     """One-pixel lines from (x0[i], y0[i]) to (x1[i], y1[i]) on the first ``w`` columns of
     ``px`` (as in ``fill_strips_impl``; pixel (i, j) covers [i, i+1) x [j, j+1)): each is cut
