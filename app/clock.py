@@ -172,19 +172,22 @@ class RealTime:
         import gc
 
         if self.priority > 0:
+            refused = []
             self._old_sched = raise_priority(self.priority)
             if self._old_sched is not None:
                 self.got["priority"] = f"SCHED_FIFO {self.priority}"
             else:
                 self.got["priority"] = "normal (real-time priority refused)"
-                warn_once("fifo", f"SCHED_FIFO {self.priority} refused: the loop runs at "
-                          "normal priority (root, CAP_SYS_NICE or an rtprio limit grants it; "
-                          "`lrsim preflight`); --rt-priority 0 asks for none")
+                refused.append(f"SCHED_FIFO {self.priority} refused, the loop runs at normal "
+                               "priority (root, CAP_SYS_NICE or an rtprio limit grants it)")
             mem = lock_memory()
             self._locked = mem == "locked"
             self.got["memory_lock"] = mem
             if not self._locked:
-                warn_once("mlock", f"memory lock {mem}: pages may be swapped out mid-run")
+                refused.append(f"memory lock {mem}")
+            if refused:  # one line, once: every run's record says what it got
+                warn_once("realtime", "; ".join(refused) + ": timing may suffer (`lrsim "
+                          "preflight`; --rt-priority 0 asks for none of it)")
         # no collection first: a full one takes a quarter of a second here, holding the
         # interpreter (the motion stream's start pose would pause); freezing is O(1)
         self._gc_was_enabled = gc.isenabled()

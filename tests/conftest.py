@@ -126,3 +126,23 @@ def _check_learning_curve(png, folder, title: str, expect: dict) -> None:
 def check_learning_curve():
     """``check(png, folder, title, expect)``: see ``_check_learning_curve``."""
     return _check_learning_curve
+
+
+@pytest.fixture(scope="session")
+def xvfb():
+    """An Xvfb on a free display number for the real-window tests: the environment for a
+    child process that opens its window there (DISPLAY, SDL_VIDEODRIVER=x11). Skipped, with
+    the reason, only where Xvfb cannot start."""
+    from xvfb import start_xvfb
+
+    proc, display = start_xvfb()
+    if proc is None:
+        pytest.skip(display)
+    try:
+        yield {"DISPLAY": display, "SDL_VIDEODRIVER": "x11"}
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(5)
+        except Exception:  # noqa: BLE001 - a stuck server is killed
+            proc.kill()

@@ -21,6 +21,7 @@ REGISTRY: dict[str, str] = {
     "lsl": "app.commands.bench_lsl",
     "study": "app.commands.bench_study",
     "fit": "app.commands.bench_fit",
+    "lab": "app.commands.bench_lab",
 }
 
 
