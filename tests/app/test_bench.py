@@ -117,3 +117,26 @@ def test_a_headless_run_never_imports_python_control():
     assert r.returncode == 0, r.stderr
     lines = r.stdout.strip().splitlines()
     assert json.loads(lines[-2])["ticks"] == 200 and lines[-1] == "[]"
+
+
+def test_bench_lab_flies_real_runs_beside_hogs_it_stops(capsys):
+    """``lrsim bench lab``: a real-time run and its --rt-priority 0 alternative, each a real
+    ``lrsim run`` beside two CPU-bound processes that it starts and stops; every run's
+    timing and verdict in the JSON, the issue's targets beside them (no timed assertion:
+    whether they are met depends on this machine)."""
+    from app.commands.bench_lab import Hogs
+
+    with Hogs(1.0) as hogs:
+        assert all(p.poll() is None for p in hogs.procs) and len(hogs.procs) == 2
+    assert all(p.returncode is not None for p in hogs.procs)
+    rc = main(["bench", "lab", "--seconds", "1", "--no-xvfb", "--json"])
+    out = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
+    assert rc == 0 and set(out["runs"]) == {"rt", "normal"}
+    rt, normal = out["runs"]["rt"][0], out["runs"]["normal"][0]
+    assert rt["timing"]["ticks_timed"] == normal["timing"]["ticks_timed"] == 100
+    assert normal["timing"]["priority"] == "normal"
+    assert rt["timing"]["priority"] in ("SCHED_FIFO 10", "normal (real-time priority refused)")
+    assert {rt["verdict"], normal["verdict"]} <= {"ok", "degraded", "invalid"}
+    assert out["targets"]["load"]["period_err_p99_ms"] == 0.1 and set(out["met"]) == {
+        "a", "a_normal", "c"}
+    assert main(["bench", "lab", "--seconds", "0.5"]) == 2
