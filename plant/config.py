@@ -37,6 +37,9 @@ class Timing:
     duration_s: float = field(default=60.0, metadata=rng(0.0, MAX_DURATION_S, lo_open=True))
     measurement_start_s: float = field(default=5.0, metadata=rng(0.0, MAX_DURATION_S))
     block_s: float = field(default=0.5, metadata=rng(0.0, 1.0, lo_open=True))
+    # a real-time run's tick thread under SCHED_FIFO at this priority, its memory locked
+    # (app.clock.RealTime); 0: normal priority
+    rt_priority: int = field(default=10, metadata=rng(0, 99))
 
     @property
     def dt(self) -> float:
