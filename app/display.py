@@ -506,8 +506,8 @@ class DisplaySink(SinkBase):
                 self.pump.gather()  # the loop's thread drains SDL's queue at its next tick
                 if not alive and item is None:
                     break
-        except KeyboardInterrupt:
-            self._stop = KeyboardInterrupt()
+        except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM/SIGHUP (Terminated)
+            self._stop = _again(exc)
             raise
         except BaseException as exc:  # the scene failed: the loop ends the run with it
             self._stop = exc
@@ -531,11 +531,16 @@ class DisplaySink(SinkBase):
             except BaseException as exc:  # noqa: BLE001 - handed to the window's thread
                 result["error"] = exc
 
+        from app.loop import Endings, Terminated
+
         self.prepare()
         old_switch = sys.getswitchinterval()
         sys.setswitchinterval(self.SWITCH_INTERVAL_S)
         t = threading.Thread(target=tick_thread, name="lrsim-tick", daemon=True)
         failed: BaseException | None = None
+        # SIGTERM and SIGHUP come to this thread: they end the run as Ctrl-C does, with the
+        # footer written (the loop's own guard is only armed on the main thread)
+        endings = Endings()
         try:
             t.start()
             try:
@@ -546,9 +551,11 @@ class DisplaySink(SinkBase):
                 try:
                     t.join(0.1)
                 except KeyboardInterrupt as exc:
-                    self._stop = KeyboardInterrupt()
+                    self._stop = _again(exc)
                     failed = failed or exc
+            endings.armed = False  # a signal from here on is remembered, raised below
         finally:
+            endings.restore()
             sys.setswitchinterval(old_switch)
         # the score (or the reason the run ended) as before, unless drawing itself failed
         self.finish(score=failed is None or isinstance(failed, KeyboardInterrupt))
@@ -556,6 +563,8 @@ class DisplaySink(SinkBase):
             raise result["error"]
         if failed is not None:
             raise failed
+        if endings.caught is not None:
+            raise Terminated(endings.caught)
         return result["outcome"]
 
     def finish(self, score: bool = True) -> None:
@@ -633,3 +642,11 @@ def time_bar(data, cfg, speed: float = 1.0):
         tl.duration_s, tl.onsets_s, tl.measurement_start_s,
         recorded_s=data.n_ticks / data.rate_hz, speed=speed,
     )
+
+
+def _again(exc: KeyboardInterrupt) -> KeyboardInterrupt:
+    """A fresh copy of an interrupt caught on the window's thread, to be raised in the
+    loop's: its reason ("interrupted", or "terminated (SIGTERM)") goes into the footer."""
+    from app.loop import Terminated
+
+    return Terminated(exc.signum) if isinstance(exc, Terminated) else KeyboardInterrupt()

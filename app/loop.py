@@ -125,7 +125,10 @@ class _Endings:
             return
         for name in ("SIGTERM", "SIGHUP"):
             sig = getattr(signal, name, None)
-            if sig is None or signal.getsignal(sig) is not signal.SIG_DFL:
+            # taken over: the default (it kills) and a C library's own handler (None: SDL's
+            # turns SIGTERM into a window QUIT, "stopped by operator"); left alone: SIG_IGN
+            # (nohup) and a Python handler of the program's
+            if sig is None or signal.getsignal(sig) not in (signal.SIG_DFL, None):
                 continue
             try:
                 self._old[sig] = signal.signal(sig, self._on_signal)
@@ -141,8 +144,13 @@ class _Endings:
 
     def restore(self) -> None:
         for sig, old in self._old.items():
-            signal.signal(sig, old)
+            signal.signal(sig, signal.SIG_DFL if old is None else old)
         self._old.clear()
+
+
+#: The signal guard for a caller that flies the loop on another thread (the display's
+#: ``present_while``): signals reach only the main thread.
+Endings = _Endings
 
 
 #: A run whose |e_y| passes this (8 times the course's 121.92 m: no pilot flies the task so)
