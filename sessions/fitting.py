@@ -215,6 +215,11 @@ def _fittable(signals, fixed: Mapping[str, float]) -> tuple[list[FitRun], list]:
         try:
             r = load_fit_run(s.meta["path"])
             check_run(r)
+        except UsageError as exc:  # a FitError, or a file the fit cannot use (a gap that
+            # leaves its simulated loop too short a stretch): that run is skipped, said why
+            skipped.append({"file": s.name, "reason": str(exc)})
+            continue
+        try:
             check_fixed(dict(fixed), r.dt)
         except FitError as exc:
             skipped.append({"file": s.name, "reason": str(exc)})
