@@ -10,6 +10,7 @@ consumes the stream, as LabRecorder would, so the outlet's buffer really is drai
 from __future__ import annotations
 
 import argparse
+import os
 import subprocess
 import sys
 import time
@@ -18,7 +19,7 @@ from app.commands import bench_harness as h
 
 INLET = r"""
 import sys, time, pylsl
-d = pylsl.resolve_byprop("name", sys.argv[1], 1, 20)
+d = pylsl.resolve_byprop("source_id", sys.argv[1], 1, 20)
 inlet = pylsl.StreamInlet(d[0], max_buflen=30)
 inlet.open_stream(10)
 print("ready", flush=True)
@@ -47,8 +48,12 @@ def measure_lsl(args: argparse.Namespace) -> h.Report:
     if not 100 <= args.ticks <= 10_000_000:
         raise UsageError(f"--ticks {args.ticks}: must be within 100..10000000")
     cfg = load_config()
-    streams = LslStreams(cfg.timing.rate_hz, "lrsim-bench")
-    name = "lrsim"  # the data stream (the markers are not part of the per-tick cost)
+    # this bench's own data stream, by its source id: another "lrsim" stream on the network
+    # (a run, or a test's outlet not yet gone) must not take the inlet (the markers are not
+    # part of the per-tick cost)
+    own = f"lrsim-bench-{os.getpid()}"
+    streams = LslStreams(cfg.timing.rate_hz, own)
+    name = f"{own}-data"
     seconds = 30.0 + args.ticks * 2e-5
     rx = subprocess.Popen([sys.executable, "-c", INLET, name, str(seconds)],
                           stdout=subprocess.PIPE, text=True)
