@@ -221,6 +221,10 @@ class DisplaySink(SinkBase):
         self._pending_shots: list[tuple[float, object]] = []
         self._stop: BaseException | None = None  # raised in the loop at its next frame
         self._stop_asked = False
+        # the run's count is taken (``stats``): no flip after it, so that the footer's
+        # frames_presented is every flip of the run; a flip under way is waited for
+        self._counted = False
+        self._presenting = False
         self._outcome: Outcome | None = None
         self._listening = False
         self._inline = False
@@ -287,6 +291,9 @@ class DisplaySink(SinkBase):
             raise RunAborted("stopped by operator")
 
     def stats(self) -> dict:
+        with self._cv:
+            self._counted = True
+            self._cv.wait_for(lambda: not self._presenting, timeout=0.5)
         n = self._n
         r = self._render[:n] * 1e3
         lat = self._latency[:n] * 1e3 if self.clock is not None else np.zeros(0)
@@ -332,6 +339,8 @@ class DisplaySink(SinkBase):
         self._pygame = self.window.pygame
         self._stop = None
         self._stop_asked = False
+        self._counted = False
+        self._presenting = False
         self.clock = None  # the run's, once its loop has started (``start``)
         self._prio_set = False
         self._fifo: tuple | None = None
@@ -360,9 +369,10 @@ class DisplaySink(SinkBase):
             if self._newest is None or self._newest[0] == self._shown_seq:
                 self._cv.wait(timeout)
             item = self._newest
-            if item is None or item[0] == self._shown_seq:
+            if item is None or item[0] == self._shown_seq or self._counted:
                 return None
             self._shown_seq = item[0]
+            self._presenting = True
             shots, self._shot_queue = self._shot_queue, []
         if shots:
             self._draw_shots(shots)
@@ -502,7 +512,12 @@ class DisplaySink(SinkBase):
                     self._clear_of_the_tick()
                 item = self._take(self.PUMP_S if alive else 0.0)
                 if item is not None:
-                    self.present(item)
+                    try:
+                        self.present(item)
+                    finally:
+                        with self._cv:
+                            self._presenting = False
+                            self._cv.notify_all()
                 self.pump.gather()  # the loop's thread drains SDL's queue at its next tick
                 if not alive and item is None:
                     break
