@@ -80,7 +80,11 @@ class AxisFade:
         c = self.jerk * dt
         stop = -v / dt  # the acceleration that ends this tick at rest
         at_rest_ok = abs(p + 0.5 * v * dt) <= self.pos
-        if v > 0.0 or (v == 0.0 and a > 0.0):
+        # the way the axis is going: its velocity once the acceleration is ramped to 0 at the
+        # jerk limit, not its velocity now (moving slowly down while accelerating hard up,
+        # it is going up: braking "against the motion" would push it up over the limit)
+        ahead = v + a * abs(a) / (2.0 * self.jerk)
+        if ahead > 0.0 or (ahead == 0.0 and a > 0.0):
             a1 = max(a - c, -self.acc)
             if v + a1 * dt < 0.0 and a1 <= stop <= a + c and at_rest_ok:
                 a1 = stop

@@ -123,3 +123,20 @@ def test_at_a_limit_moving_slowly_away_the_fade_does_not_cross_it(start) -> None
     out, ax = fade(ROLL, 0.02, *start)
     check_fade(ROLL, 0.02, out)
     assert ax.braked == 0  # planned from the start
+
+
+def test_moving_slowly_away_while_accelerating_hard_towards_a_limit_the_fade_keeps_it() -> None:
+    """Found by hypothesis in a fresh clone (CI, 2026-12-19): the limiter's own state 25 mrad
+    below the roll limit, moving down at 22 mrad/s but accelerating up at 3.6 rad/s^2. The
+    brake took the velocity's sign as the motion and pushed the acceleration further up: the
+    fade crossed the limit by 0.09 mm. The motion that counts is the one once the
+    acceleration is ramped out at the jerk limit."""
+    lim, dt = ROLL, 0.005
+    p = v = a = 0.0
+    for n, g, gv, ga in [(15, 0.0, -1.0, 0.0), (256, 0.359375, 1.0, 1.0)]:
+        for _ in range(n):
+            p, v, a = limit_step(p, v, g * lim.position, gv * lim.velocity, lim, lim.velocity,
+                                 dt, a, ga * lim.acceleration)
+    assert (p, v, a) == pytest.approx((0.5747895, -0.0219368, 3.6), abs=1e-6)
+    out, _ = fade(lim, dt, p, v, a)
+    check_fade(lim, dt, out)
