@@ -6,10 +6,8 @@ flood the operator's terminal."""
 
 from __future__ import annotations
 
-import json
 import os
 import re
-import signal
 import subprocess
 import sys
 import time
@@ -17,7 +15,7 @@ from pathlib import Path
 
 import pytest
 import zmq
-from motion_setup import BRIDGE_YAML, free_port
+from motion_setup import Bridge, free_port
 
 from io_devices.motion_protocol import encode
 
@@ -30,59 +28,6 @@ def _valid(seq: int, roll: float = 0.1, lateral: float = -3.0) -> bytes:
     return encode({"v": 1, "seq": seq, "t": seq * 0.01, "stamp_ns": time.monotonic_ns(),
                    "roll": roll, "lateral": lateral, "roll_rate": 0.0, "lateral_vel": 0.0,
                    "lateral_acc": 0.0, "mode": "run"})
-
-
-class Bridge:
-    def __init__(self, tmp: Path) -> None:
-        self.endpoint = f"tcp://127.0.0.1:{free_port()}"
-        self.control = f"tcp://127.0.0.1:{free_port()}"
-        self.log = tmp / "bridge.jsonl"
-        cfg = tmp / "bridge.yaml"
-        cfg.write_text(BRIDGE_YAML)
-        self.err_path = tmp / "bridge.err"
-        self._err = open(self.err_path, "w")  # noqa: SIM115
-        self.proc = subprocess.Popen(
-            [PY, "-m", "app", "bridge", "--endpoint", self.endpoint, "--control", self.control,
-             "--log", str(self.log), "--config", str(cfg)],
-            cwd=ROOT, env=ENV, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-            stderr=self._err)
-        self.ctx = zmq.Context()
-        deadline = time.monotonic() + 20
-        while True:
-            assert self.proc.poll() is None, self.err_path.read_text()
-            try:
-                self.request("status", 0.5)
-                break
-            except TimeoutError:
-                assert time.monotonic() < deadline, "the bridge did not answer"
-
-    def request(self, cmd: str, timeout: float = 2.0) -> dict:
-        req = self.ctx.socket(zmq.REQ)
-        req.setsockopt(zmq.LINGER, 0)
-        req.connect(self.control)
-        try:
-            req.send_string(cmd)
-            if not req.poll(int(timeout * 1000)):
-                raise TimeoutError(cmd)
-            return json.loads(req.recv())
-        finally:
-            req.close()
-
-    def stop(self) -> int:
-        self.proc.send_signal(signal.SIGTERM)
-        return self.proc.wait(20)
-
-    def close(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.kill()
-            self.proc.wait(5)
-        self._err.close()
-        self.ctx.destroy(linger=0)
-
-    def read_log(self) -> tuple[list[dict], dict]:
-        lines = [json.loads(x) for x in self.log.read_text().splitlines() if x.strip()]
-        assert lines[-1]["kind"] == "footer"
-        return [x for x in lines if x["kind"] == "tick"], lines[-1]
 
 
 def test_multi_frame_messages_are_refused_whole_and_never_move_the_platform(tmp_path):
@@ -104,13 +49,14 @@ def test_multi_frame_messages_are_refused_whole_and_never_move_the_platform(tmp_
             time.sleep(0.05)
         st = b.request("status")
         assert st["valid"] == 0 and st["rejected"] == n, st
-        assert b.stop() == 0
-        ticks, foot = b.read_log()
+        assert b.terminate() == 0
+        _, ticks, foot = b.read_log()
+        assert foot is not None
         assert foot["reasons"] == {"multipart": n}
         assert foot["multipart_frames"] == 2 * n
         assert {t["state"] for t in ticks} <= {"PARKED", "FADING"}
         assert max(abs(t["roll"]) + abs(t["lateral"]) for t in ticks) == 0.0
-        err = b.err_path.read_text()
+        err = b.stderr()
         assert "rejected (multipart: 3 frames" in err
     finally:
         pub.close()
@@ -126,8 +72,8 @@ def test_a_reset_flood_is_rate_limited_on_the_terminal(tmp_path):
         for _ in range(300):
             assert "ok" in b.request("reset")
         elapsed = time.monotonic() - t0
-        assert b.stop() == 0
-        err = b.err_path.read_text().splitlines()
+        assert b.terminate() == 0
+        err = b.stderr().splitlines()
         resets = [x for x in err if "operator reset:" in x]
         assert 1 <= len(resets) <= elapsed + 2, resets
         shown = len(resets)

@@ -18,7 +18,7 @@ import msgpack
 import pytest
 import zmq
 import zmq.auth
-from motion_setup import BRIDGE_YAML, free_port
+from motion_setup import BRIDGE_YAML, Bridge, free_port
 
 from app.cli import main as cli_main
 from app.config import load_config
@@ -32,86 +32,6 @@ ROOT = Path(__file__).resolve().parents[2]
 SIM = Path(__file__).with_name("motion_sim_proc.py")
 PY = sys.executable
 ENV = {**os.environ, "PYTHONPATH": str(ROOT)}
-
-class Bridge:
-    """A ``lrsim bridge`` subprocess with its log, endpoint and control socket."""
-
-    def __init__(self, tmp: Path, *extra: str, yaml: str = BRIDGE_YAML) -> None:
-        self.port, self.cport = free_port(), free_port()
-        self.endpoint = f"tcp://127.0.0.1:{self.port}"
-        self.control = f"tcp://127.0.0.1:{self.cport}"
-        self.log = tmp / f"bridge-{self.port}.jsonl"
-        self.cfg_path = tmp / f"bridge-{self.port}.yaml"
-        self.cfg_path.write_text(yaml)
-        self.stderr_path = tmp / f"bridge-{self.port}.err"
-        self._err = open(self.stderr_path, "w")  # noqa: SIM115
-        self.proc = subprocess.Popen(
-            [PY, "-m", "app", "bridge", "--endpoint", self.endpoint, "--control",
-             self.control, "--log", str(self.log), "--config", str(self.cfg_path), *extra],
-            cwd=ROOT, env=ENV, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-            stderr=self._err,
-        )
-        self.ctx = zmq.Context()
-        try:
-            self.status(timeout=15.0)
-        except BaseException:
-            self.close()  # never leave a bridge running behind a failed start
-            raise
-
-    def request(self, cmd: str, timeout: float = 2.0) -> dict:
-        req = self.ctx.socket(zmq.REQ)
-        req.setsockopt(zmq.LINGER, 0)
-        req.connect(self.control)
-        try:
-            req.send_string(cmd)
-            if not req.poll(int(timeout * 1000)):
-                raise TimeoutError(cmd)
-            return json.loads(req.recv())
-        finally:
-            req.close()
-
-    def status(self, timeout: float = 2.0) -> dict:
-        deadline = time.monotonic() + timeout
-        while True:
-            assert self.proc.poll() is None, self.stderr()
-            try:
-                return self.request("status", 0.5)
-            except TimeoutError:
-                if time.monotonic() > deadline:
-                    raise
-
-    def wait_state(self, state: str, timeout: float) -> dict:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            st = self.status()
-            if st["state"] == state:
-                return st
-            time.sleep(0.05)
-        raise AssertionError(f"no {state} within {timeout} s: {self.status()}")
-
-    def terminate(self, timeout: float = 20.0) -> int:
-        self.proc.send_signal(signal.SIGTERM)
-        return self.proc.wait(timeout)
-
-    def stderr(self) -> str:
-        if not self._err.closed:
-            self._err.flush()
-        return self.stderr_path.read_text()
-
-    def close(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.kill()
-            self.proc.wait(5)
-        self._err.close()
-        self.ctx.destroy(linger=0)
-
-    def read_log(self) -> tuple[dict, list[dict], dict | None]:
-        lines = [json.loads(x) for x in self.log.read_text().splitlines() if x.strip()]
-        head, rest = lines[0], lines[1:]
-        foot = rest.pop() if rest and rest[-1]["kind"] == "footer" else None
-        assert head["kind"] == "header" and all(r["kind"] == "tick" for r in rest)
-        return head, rest, foot
-
 
 def sim(endpoint: str, duration: float, cfg_path: Path | None = None, seed: int = 0):
     return subprocess.Popen(
