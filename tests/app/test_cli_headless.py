@@ -10,12 +10,12 @@ import sys
 import pytest
 
 from pilot_models.batch import metrics, simulate
+from tests import forkserver
 
 
 def lrsim(*args, **kw):
-    return subprocess.run(
-        [sys.executable, "-m", "app", *args], capture_output=True, text=True, timeout=300, **kw
-    )
+    """``python -m app ARGS`` in its own process, forked from a warm server."""
+    return forkserver.run(list(args), timeout=300, **kw)
 
 
 def test_headless_json_paper_numbers_and_repeatable():
@@ -93,9 +93,14 @@ def test_reproduce_fig6(tmp_path, cfg):
 
 
 def test_help_is_fast_and_lists_commands():
-    r = lrsim("--help")
+    """From a fresh interpreter (not the fork server): what a user's first call does."""
+    def fresh(*args):
+        return subprocess.run([sys.executable, "-m", "app", *args], capture_output=True,
+                              text=True, timeout=60)
+
+    r = fresh("--help")
     assert r.returncode == 0 and "headless" in r.stdout and "reproduce" in r.stdout
-    r = lrsim("headless", "--help")
+    r = fresh("headless", "--help")
     assert "--disturbance-std" in r.stdout
 
 

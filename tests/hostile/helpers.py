@@ -7,22 +7,26 @@ import hashlib
 import os
 import socket
 import subprocess
-import sys
 import tempfile
 from pathlib import Path
 
 import pytest
 
+from tests import forkserver
+
 ROOT = Path(__file__).resolve().parents[2]
 
 
 def lrsim(*args: str, timeout: float = 300.0, cwd: Path | None = None,
-          **kw) -> subprocess.CompletedProcess:
-    """``python -m app ARGS`` as the user runs it: its own process, output captured."""
+          input: str | None = None, memory_cap: int | None = None
+          ) -> subprocess.CompletedProcess:
+    """``python -m app ARGS`` as the user runs it: its own process (forked from a warm
+    server, tests/forkserver.py), output captured; ``memory_cap``: its address-space limit
+    (RLIMIT_AS, bytes)."""
     env = {**os.environ, "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy",
            "PYTHONPATH": str(ROOT)}
-    return subprocess.run([sys.executable, "-m", "app", *map(str, args)], capture_output=True,
-                          text=True, timeout=timeout, cwd=cwd, env=env, **kw)
+    return forkserver.run(list(args), env=env, cwd=cwd, input=input, timeout=timeout,
+                          memory_cap=memory_cap)
 
 
 def one_line_error(res: subprocess.CompletedProcess, cmd: str) -> str:

@@ -11,6 +11,8 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
+from tests import forkserver
+
 ROOT = Path(__file__).resolve().parents[2]
 PY = sys.executable
 ENV = {**os.environ, "PYTHONPATH": str(ROOT), "SDL_VIDEODRIVER": "dummy",
@@ -43,11 +45,11 @@ class Result:
 
 def lrsim(*args: str, timeout: float = 60.0, cwd: Path | None = None,
           stdin: str | None = None) -> Result:
-    """``lrsim ARGS`` (as ``python -m app``) under the limits; a timeout fails the test."""
+    """``lrsim ARGS`` (as ``python -m app``, forked from a warm server: tests/forkserver.py)
+    under the limits; a timeout fails the test."""
     try:
-        r = subprocess.run([PY, "-m", "app", *args], cwd=cwd or ROOT, env=ENV,
-                           capture_output=True, text=True, timeout=timeout, preexec_fn=_cap,
-                           input=stdin)
+        r = forkserver.run(list(args), cwd=cwd or ROOT, env=ENV, timeout=timeout,
+                           memory_cap=MEMORY_CAP, input=stdin)
     except subprocess.TimeoutExpired as exc:
         raise AssertionError(f"lrsim {' '.join(args)}: no answer within {timeout} s") from exc
     return Result(r.returncode, r.stdout, r.stderr)

@@ -9,7 +9,6 @@ process under an address-space cap and a time limit (limits, not timings)."""
 from __future__ import annotations
 
 import os
-import resource
 
 import pytest
 
@@ -20,12 +19,8 @@ CAP = 3 << 30
 LIMIT_S = 60.0
 
 
-def _cap() -> None:
-    resource.setrlimit(resource.RLIMIT_AS, (CAP, CAP))
-
-
 def _capped(*args):
-    return lrsim(*args, timeout=LIMIT_S, preexec_fn=_cap)
+    return lrsim(*args, timeout=LIMIT_S, memory_cap=CAP)
 
 
 READERS = [("export", "{f}", "--to", "csv", "--out", "{d}/x.csv"),

@@ -5,17 +5,16 @@ from __future__ import annotations
 import json
 import os
 import subprocess
-import sys
 
 from app.runs import open_window
+from tests import forkserver
 
 ENV = dict(os.environ, SDL_VIDEODRIVER="dummy", SDL_AUDIODRIVER="dummy", PYTHONPATH=os.getcwd())
 
 
 def lrsim(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "app", *args], capture_output=True, text=True, env=ENV, timeout=60
-    )
+    """``python -m app ARGS`` in its own process, forked from a warm server."""
+    return forkserver.run(list(args), env=ENV, timeout=60)
 
 
 def test_devices_lists_the_virtual_stick_and_watches_it():
