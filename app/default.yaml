@@ -98,10 +98,14 @@ motion:                   # SPEC §10
   ready_timeout_s: 30.0   # before tick 0 the platform must track the run's start pose within this
   curve_secret_key: ""    # CURVE: this simulator's key pair (DIR/simulator.key_secret), "" = off
   curve_server_key: ""    # CURVE: the bridge's public key (DIR/server.key)
+  status: ""              # the bridge's status stream as seen from here (its bridge.status), for
+                          # a bridge on another host; "" = ask its control socket (this host)
 
 bridge:                   # lrsim bridge: stream -> limited platform commands (docs/MOTION.md)
   endpoint: tcp://127.0.0.1:5556  # SUB socket the bridge binds
   control: tcp://127.0.0.1:5557   # REP control socket: reset, status (loopback only)
+  status: ""              # PUB status stream (state at 10 Hz and at every change) for a
+                          # simulator on another host, e.g. tcp://*:5558 (CURVE as endpoint)
   rate_hz: 200.0          # the bridge's own fixed-rate loop
   engage_messages: 10     # consecutive valid "run" messages before ENGAGING
   stale_ms: 100.0         # nothing valid for this long: the stream is stale -> FADING

@@ -95,12 +95,14 @@ class Session:
         state (PARKED, ENGAGING, TRACKING, FADING, FAULT) asked now on its control socket,
         "no answer" when it does not answer within 0.25 s, "no motion" without --motion;
         and the line that shows it."""
+        from io_devices.motion import status_where
+
         if self.rig.motion is None:
             return "no motion", "no motion"
         state, reason = self.rig.motion.platform_state(0.25)
         if state is None:
             return "no answer", (f"platform: no answer from the bridge on "
-                                 f"{self.cfg.bridge.control}")
+                                 f"{status_where(self.cfg)}")
         if state == "FAULT":
             return state, f"platform FAULT ({reason}): reset it at the bridge"
         return state, f"platform {state}"

@@ -151,7 +151,10 @@ class BridgeProcess:
         self.b = b
         self.err = err
         self.max_seconds = max_seconds
-        for ep, what in ((b.endpoint, "bridge.endpoint"), (b.control, "bridge.control")):
+        for ep, what in ((b.endpoint, "bridge.endpoint"), (b.control, "bridge.control"),
+                         (b.status, "bridge.status")):
+            if not ep and what == "bridge.status":
+                continue
             problem = endpoint_error(ep, bind=True)
             if problem:
                 raise UsageError(f"{what} {ep}: {problem}")
@@ -161,6 +164,11 @@ class BridgeProcess:
             raise UsageError(
                 f"bridge.endpoint {b.endpoint}: not a loopback address; refusing to take "
                 "motion commands from the network without --curve DIR (or --insecure)"
+            )
+        if b.status and not endpoint_is_local(b.status) and not curve_dir and not insecure:
+            raise UsageError(
+                f"bridge.status {b.status}: not a loopback address; refusing to tell the "
+                "network the platform's state without --curve DIR (or --insecure)"
             )
         self.settings = CoreSettings.from_config(b)
         self.core = BridgeCore(self.settings)
@@ -172,6 +180,8 @@ class BridgeProcess:
             seq_window=b.max_seq_gap,
         )
         self.ctx = zmq.Context()
+        self._zmq = zmq
+        self._status_at = -math.inf
         self.auth = None
         self.curve = False
         self._log: IO[str] | None = None
@@ -219,9 +229,19 @@ class BridgeProcess:
         ctl.setsockopt(zmq.LINGER, 0)
         ctl.setsockopt(zmq.MAXMSGSIZE, 256)
         self.ctl = ctl
+        socks = [(sub, b.endpoint, "bridge.endpoint"), (ctl, b.control, "bridge.control")]
+        self.status_pub = None
+        if b.status:
+            pub = self.ctx.socket(zmq.PUB)
+            pub.setsockopt(zmq.LINGER, 0)
+            pub.setsockopt(zmq.SNDHWM, 10)
+            if curve_dir:  # the same server key and allow-list as the motion stream
+                pub.curve_publickey, pub.curve_secretkey = self._curve_pair
+                pub.curve_server = True
+            self.status_pub = pub
+            socks.append((pub, b.status, "bridge.status"))
         self.bound: dict[str, str] = {}
-        for sock, ep, what in ((sub, b.endpoint, "bridge.endpoint"), (ctl, b.control,
-                                                                       "bridge.control")):
+        for sock, ep, what in socks:
             try:
                 sock.bind(ep)
             except zmq.ZMQError as exc:
@@ -254,6 +274,7 @@ class BridgeProcess:
         sub.curve_secretkey = sec
         sub.curve_publickey = pub
         sub.curve_server = True
+        self._curve_pair = (pub, sec)
         self.curve = True
 
     # --- the loop
@@ -267,6 +288,7 @@ class BridgeProcess:
             "rate_hz": b.rate_hz,
             "endpoint": self.bound.get("bridge.endpoint", b.endpoint),
             "control": self.bound.get("bridge.control", b.control),
+            "status": self.bound.get("bridge.status", b.status),
             "platform": b.platform,
             "curve": self.curve,
             "limits": limits_dict(b),
@@ -332,7 +354,10 @@ class BridgeProcess:
         self.say(
             f"listening on {self.bound.get('bridge.endpoint', self.b.endpoint)} (CURVE "
             f"{'on' if self.curve else 'off'}), control "
-            f"{self.bound.get('bridge.control', self.b.control)}, platform {self.b.platform}, "
+            f"{self.bound.get('bridge.control', self.b.control)}, "
+            + (f"status {self.bound['bridge.status']}, " if self.status_pub is not None
+               else "")
+            + f"platform {self.b.platform}, "
             f"{self.b.rate_hz:g} Hz; state PARKED"
         )
         stdin_ok = sys.stdin is not None and sys.stdin.isatty()
@@ -389,6 +414,7 @@ class BridgeProcess:
                 raise PlatformFailed("feedback", exc) from exc
             if out.changed:
                 self.say(f"t={t:.3f} {out.changed}")
+            self._publish_status(bool(out.changed))
             rejects = self._rejects(t, results)
             if self._log:
                 self._tick_line(out, time.monotonic() - t0, feedback, k, rejects)
@@ -616,15 +642,32 @@ class BridgeProcess:
                 reply = {"ok": ok, "message": text}
                 self._say_reset(text)
             elif cmd == "status":
-                reply = {"ok": True, "tick": self.k, "state": self.core.state,
-                         "reason": self.core.reason, "fault": self.core.fault_reason,
-                         **self._counters()}
+                reply = self._status()
             elif cmd == "stop":
                 self.core.request_stop()
                 reply = {"ok": True, "message": "fading to neutral, then exiting"}
             else:
                 reply = {"ok": False, "message": "commands: status, reset, stop"}
             self.ctl.send(json.dumps(reply).encode())
+
+    def _status(self) -> dict[str, Any]:
+        """What ``status`` on the control socket answers, and the status stream sends."""
+        return {"ok": True, "tick": self.k, "state": self.core.state,
+                "reason": self.core.reason, "fault": self.core.fault_reason,
+                **self._counters()}
+
+    def _publish_status(self, changed: bool) -> None:
+        """The status stream (``bridge.status``): at every change of state and otherwise
+        every 0.1 s, so a subscriber on another host knows the state within 0.1 s and can
+        tell a silent bridge (no status for a second) from a PARKED one. Never blocks."""
+        now = time.monotonic()
+        if self.status_pub is None or not (changed or now - self._status_at >= 0.1):
+            return
+        self._status_at = now
+        try:
+            self.status_pub.send(json.dumps(self._status()).encode(), self._zmq.NOBLOCK)
+        except self._zmq.ZMQError:  # no room (HWM) or closing: the next one carries it
+            pass
 
     def _stdin(self) -> None:
         try:

@@ -57,6 +57,9 @@ class Motion:
     ready_timeout_s: float = field(default=30.0, metadata=rng(0.1, 600.0))
     curve_secret_key: str = ""  # this simulator's key pair file (*.key_secret); "" = no CURVE
     curve_server_key: str = ""  # the bridge's public key file (server.key)
+    # the bridge's status stream (its ``bridge.status``) as this host reaches it; "" = ask
+    # the bridge's control socket (``bridge.control``, loopback: the bridge on this host)
+    status: str = ""
 
 
 @dataclass(frozen=True)
@@ -104,6 +107,8 @@ class Bridge:
 
     endpoint: str = "tcp://127.0.0.1:5556"  # SUB socket the bridge binds
     control: str = "tcp://127.0.0.1:5557"  # REP control socket (loopback only)
+    # PUB status stream (10 Hz and at every change) for a simulator on another host; "" = none
+    status: str = ""
     rate_hz: float = field(default=200.0, metadata=rng(10.0, 2000.0))
     engage_messages: int = field(default=10, metadata=rng(1, 100000))
     stale_ms: float = field(default=100.0, metadata=rng(1.0, 10000.0))

@@ -57,7 +57,9 @@ class PlatformLink:
     """The bridge's control socket (REQ ``status``), asked from the simulator's side: blocking
     with a timeout while a run is being prepared, and one request in flight at a time during a
     run (``poll``: never waits), so the platform's state follows the run without costing a
-    tick anything."""
+    tick anything. No answer for ``SILENT_S``: the state is unknown (None)."""
+
+    SILENT_S = 1.0
 
     def __init__(self, ctx, endpoint: str) -> None:
         import zmq
@@ -120,12 +122,108 @@ class PlatformLink:
                 self._sent_at = now
             except zmq.ZMQError:
                 self._open()
+        if self.state is not None and now - self.last_answer > self.SILENT_S:
+            # a bridge that stopped answering is not a platform known to track
+            self.state, self.reason = None, f"no answer for {self.SILENT_S:g} s"
         return self.state != before
 
     def close(self) -> None:
         if self.sock is not None:
             self.sock.close(linger=0)
             self.sock = None
+
+
+class StatusStream:
+    """The bridge's status stream (``bridge.status``, PUB at 10 Hz and at every change),
+    subscribed from a simulator on another host, where the loopback control socket cannot be
+    reached; the same ``ask``/``poll`` as ``PlatformLink``. CURVE with the simulator's keys
+    when they are configured. No status for ``SILENT_S``: the state is unknown (None)."""
+
+    SILENT_S = 1.0
+
+    def __init__(self, ctx, endpoint: str, keys: tuple[bytes, bytes, bytes] | None) -> None:
+        import zmq
+
+        self._zmq = zmq
+        self.endpoint = endpoint
+        self.state: str | None = None
+        self.reason = ""
+        self.last_answer = -math.inf
+        sock = ctx.socket(zmq.SUB)
+        sock.setsockopt(zmq.LINGER, 0)
+        sock.setsockopt(zmq.MAXMSGSIZE, 4096)
+        sock.setsockopt(zmq.CONFLATE, 1)  # only the newest status matters
+        sock.setsockopt(zmq.SUBSCRIBE, b"")
+        if keys is not None:
+            sock.curve_publickey, sock.curve_secretkey, sock.curve_serverkey = keys
+        sock.connect(endpoint)
+        self.sock = sock
+
+    def _drain(self) -> bool:
+        import json
+
+        got = False
+        while True:
+            try:
+                raw = self.sock.recv(self._zmq.NOBLOCK)
+            except self._zmq.Again:
+                return got
+            try:
+                st = json.loads(raw)
+            except ValueError:
+                continue
+            if isinstance(st, dict) and isinstance(st.get("state"), str):
+                self.state = st["state"]
+                self.reason = str(st.get("reason") or "")
+                self.last_answer = time.monotonic()
+                got = True
+
+    def ask(self, timeout_s: float) -> str | None:
+        """The state in the next status to arrive within ``timeout_s``, or None."""
+        end = time.monotonic() + timeout_s
+        while True:
+            if self._drain():
+                return self.state
+            left = end - time.monotonic()
+            if left <= 0 or not self.sock.poll(int(left * 1000) + 1):
+                if not self._drain():
+                    return None
+                return self.state
+
+    def poll(self, every_s: float = 0.05) -> bool:
+        """Never blocks: takes what came; True when the state changed (to None after
+        ``SILENT_S`` without a status)."""
+        before = self.state
+        self._drain()
+        if self.state is not None and time.monotonic() - self.last_answer > self.SILENT_S:
+            self.state, self.reason = None, f"no status for {self.SILENT_S:g} s"
+        return self.state != before
+
+    def close(self) -> None:
+        if self.sock is not None:
+            self.sock.close(linger=0)
+            self.sock = None
+
+
+def platform_link(ctx, cfg: DeviceConfig) -> PlatformLink | StatusStream:
+    """How the simulator learns the platform's state: the bridge's status stream where
+    ``motion.status`` names it (another host), else the bridge's loopback control socket."""
+    m = cfg.motion
+    if not m.status:
+        return PlatformLink(ctx, cfg.bridge.control)
+    keys = None
+    if m.curve_secret_key and m.curve_server_key:
+        pub, sec = _load_key(m.curve_secret_key, "motion.curve_secret_key", True)
+        server, _ = _load_key(m.curve_server_key, "motion.curve_server_key", False)
+        keys = (pub, sec, server)
+    return StatusStream(ctx, m.status, keys)
+
+
+def status_where(cfg: DeviceConfig) -> str:
+    """Where the platform's state is asked, for messages: the endpoint and its key."""
+    if cfg.motion.status:
+        return f"{cfg.motion.status} (motion.status)"
+    return f"{cfg.bridge.control} (bridge.control)"
 
 
 def _load_key(path: str, what: str, secret: bool) -> tuple[bytes, bytes | None]:
@@ -225,8 +323,9 @@ class MotionPublisher(SinkBase):
         it is TRACKING it; the seconds it took. No bridge answering, a FAULT, or no TRACKING
         within ``timeout_s``: a ``UsageError`` (the run does not start)."""
         control = cfg.bridge.control
+        where = status_where(cfg)
         if self.link is None:
-            self.link = PlatformLink(self._ctx, control)
+            self.link = platform_link(self._ctx, cfg)
         self.ready_pose = start_pose(cfg)
         self.wait_connected(cfg.motion.connect_wait_s)
         self._start_ready()
@@ -244,7 +343,7 @@ class MotionPublisher(SinkBase):
                                  f"reset it at the bridge ('reset' on {control})")
             waited = time.monotonic() - t0
             if not answered and waited > min(3.0, timeout_s):
-                raise UsageError(f"--motion: no bridge answers on {control} (bridge.control);"
+                raise UsageError(f"--motion: no bridge answers on {where};"
                                  " start lrsim bridge first")
             if waited > timeout_s:
                 raise UsageError(f"--motion: the platform did not reach the run's start pose "
@@ -255,7 +354,7 @@ class MotionPublisher(SinkBase):
         the trigger screen and the experimenter's console); (None, "") when it does not
         answer within ``timeout_s``."""
         if self.link is None:
-            self.link = PlatformLink(self._ctx, self.cfg.bridge.control)  # type: ignore[attr-defined]
+            self.link = platform_link(self._ctx, self.cfg)
         state = self.link.ask(timeout_s)
         return state, (self.link.reason if state is not None else "")
 

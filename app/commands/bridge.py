@@ -19,6 +19,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--endpoint", metavar="EP", help="SUB endpoint to bind (bridge.endpoint)")
     p.add_argument("--control", metavar="EP", help="REP control endpoint (bridge.control)")
+    p.add_argument("--status", metavar="EP",
+                   help="PUB status stream to bind, for a simulator on another host "
+                        "(bridge.status)")
     from io_devices.platforms import PLATFORMS
 
     p.add_argument("--platform", choices=PLATFORMS.names(), help="back-end (bridge.platform)")
@@ -82,6 +85,7 @@ def main(args: argparse.Namespace) -> int:
         **{
             "bridge.endpoint": args.endpoint,
             "bridge.control": args.control,
+            "bridge.status": args.status,
             "bridge.platform": args.platform,
             "bridge.udp_host": host,
             "bridge.udp_port": port,
