@@ -227,6 +227,9 @@ def _run(
         for s in all_sinks:
             s.start(info)
             started.append(s)
+        for s in all_sinks:
+            if _overrides(s, "before_first_tick"):
+                s.before_first_tick()
     except BaseException as exc:  # a sink that cannot start: close the ones that did
         stop = getattr(clock, "stop", None)
         if stop is not None:  # what the clock asked of the OS is given back
@@ -303,6 +306,13 @@ def _run(
         reason = f"error: {type(exc).__name__}: {exc}"
         pending = exc
     endings.armed = False  # from here on a SIGTERM is remembered, never raised mid-close
+    for s in started:  # the ticks are over (the motion stream hands back to its start pose
+        if _overrides(s, "after_last_tick"):  # before the slow closes: files, the window)
+            try:
+                s.after_last_tick()
+            except BaseException as exc:  # noqa: BLE001 - the closes below must still happen
+                if pending is None:
+                    pending = exc
     if done > delivered:  # the last, short block
         try:
             _deliver(on_block, delivered, rows[: done - delivered])

@@ -101,15 +101,17 @@ class Rig:
 
     @classmethod
     def open(cls, cfg: Config, *, window: bool = True, motion: str | None = None,
-             lsl: bool = False, title: str = "lrsim") -> Rig:
+             lsl: bool = False, title: str = "lrsim", rt_priority: int | None = None) -> Rig:
         """The motion stream first (a bad endpoint must stop us before a window opens),
-        the LSL outlets, then the window."""
+        the LSL outlets, then the window. ``rt_priority``: the runs' (None: the config's),
+        also the start pose's stream's between them."""
         rig = cls()
         try:
             if motion is not None:
                 from io_devices.motion import MotionPublisher
 
-                rig.motion = MotionPublisher(motion or None, cfg, persistent=True)
+                rig.motion = MotionPublisher(motion or None, cfg, persistent=True,
+                                             rt_priority=rt_priority)
             if lsl:
                 from io_devices.lsl import LslStreams
 
@@ -241,7 +243,8 @@ def fly(spec: RunSpec, rig: Rig | None = None, *, source: Source | None = None,
             else:
                 from io_devices.motion import MotionPublisher
 
-                publisher = MotionPublisher(spec.motion or None, spec.config)
+                publisher = MotionPublisher(spec.motion or None, spec.config,
+                                            rt_priority=spec.rt_priority)
             made.append(publisher)
         if spec.lsl:  # the rig's outlets (a session's), else this run's own
             from io_devices.lsl import LslSink, LslStreams
@@ -286,9 +289,9 @@ def fly(spec: RunSpec, rig: Rig | None = None, *, source: Source | None = None,
     try:
         if publisher is not None:  # the platform at the run's start pose before tick 0
             try:
-                # the compiled kernels first: loading them holds the GIL for seconds on a
-                # busy machine, and the start pose's stream (a thread) must not fall silent
-                # for the bridge's stale gap once the platform is there
+                # the compiled kernels first (loading them holds the interpreter for
+                # seconds on a busy machine; the start pose streams from a process of its
+                # own, so this only keeps the wait for TRACKING honest)
                 _warm(spec.config, source)
                 publisher.prepare(spec.config, spec.config.motion.ready_timeout_s)
             except BaseException:

@@ -86,3 +86,52 @@ def tracking(lines: list[dict[str, Any]], t_from: float = 0.05) -> dict[str, Any
 
 
 __all__ = ["read_log", "run_ticks", "tracking"]
+
+
+def stream_silences(lines: list[dict[str, Any]], state: str | None = "TRACKING"
+                    ) -> dict[str, Any]:
+    """The longest silences of the stream as the bridge saw it, over the ticks in ``state``
+    (None: every tick that holds a message), in ms with the bridge clock where they ended:
+
+    - ``send_gap``: between the sends of consecutive messages (seq n and n + 1, both logged:
+      each tick logs its newest message, whose send time on the bridge's clock is ``clock -
+      msg_age_ms``). When the bridge took several messages in one tick (it stalled) the ones
+      between are not logged: ``send_gap_upper`` also counts such steps, whole (an upper
+      bound: it includes the messages in between);
+    - ``arrival_gap``: between the ticks that received a message (bridge-tick resolution; a
+      stall of the bridge itself shows here too, see the footer's ``overruns``);
+    - ``ready_*``: the same over the gaps that end in a ``ready`` message (``msg_t`` 0: the
+      start pose between runs); ``handover_send_gap``: the steps where the stream went from
+      ``ready`` to a run's messages or back.
+
+    None where there is no such gap."""
+    ticks = [r for r in lines if r.get("kind") == "tick" and r.get("seq") is not None
+             and r.get("msg_age_ms") is not None and (state is None or r["state"] == state)]
+    arrivals = [r for r in ticks if r.get("arrival_age_ms") is not None]
+    sends: list[tuple[float, float, int]] = []  # (send time s, msg_t, seq) of each new seq
+    for r in ticks:
+        if not sends or r["seq"] != sends[-1][2]:
+            sends.append((r["clock"] - r["msg_age_ms"] / 1e3, r["msg_t"], r["seq"]))
+
+    def worst(pairs) -> dict[str, Any] | None:
+        best = None
+        for gap, at in pairs:
+            if best is None or gap * 1e3 > best["ms"]:
+                best = {"ms": round(gap * 1e3, 3), "at_clock": round(at, 4)}
+        return best
+
+    steps = [(a, b) for a, b in zip(sends, sends[1:]) if b[2] > a[2]]
+    exact = [(a, b) for a, b in steps if b[2] == a[2] + 1]
+    ready = [(a, b) for a, b in exact if b[1] == 0.0]
+    hand = [(a, b) for a, b in steps if (a[1] == 0.0) != (b[1] == 0.0) or b[1] < a[1]]
+    arr = list(zip(arrivals, arrivals[1:]))
+    return {
+        "messages": len(sends),
+        "send_gap": worst((b[0] - a[0], b[0]) for a, b in exact),
+        "send_gap_upper": worst((b[0] - a[0], b[0]) for a, b in steps),
+        "ready_send_gap": worst((b[0] - a[0], b[0]) for a, b in ready),
+        "handover_send_gap": worst((b[0] - a[0], b[0]) for a, b in hand),
+        "arrival_gap": worst((b["clock"] - a["clock"], b["clock"]) for a, b in arr),
+        "ready_arrival_gap": worst((b["clock"] - a["clock"], b["clock"]) for a, b in arr
+                                   if b["msg_t"] == 0.0),
+    }

@@ -9,8 +9,12 @@ messages from seq gaps) and LINGER 0 for the tick messages.
 
 from __future__ import annotations
 
+import json
 import math
-import threading
+import os
+import select
+import subprocess
+import sys
 import time
 from pathlib import Path
 from typing import Any
@@ -53,6 +57,14 @@ def start_pose(cfg: DeviceConfig) -> dict[str, float]:
             "roll_rate": 0.0, "lateral_vel": 0.0, "lateral_acc": 0.0}
 
 
+def handover_gap_s(bridge_rate_hz: float) -> float:
+    """When no bridge answers on the control socket: the silence between the last message of
+    one sender and the first of the other when the stream changes hands (the ready process
+    and the run's ticks), longer than one bridge tick plus 2 ms for the transport, so a
+    bridge that is not stalled has drained the one before the other arrives."""
+    return 1.5 / bridge_rate_hz + 0.002
+
+
 class PlatformLink:
     """The bridge's control socket (REQ ``status``), asked from the simulator's side: blocking
     with a timeout while a run is being prepared, and one request in flight at a time during a
@@ -67,6 +79,7 @@ class PlatformLink:
         self.sock = None
         self.state: str | None = None
         self.reason = ""
+        self.tick: int | None = None  # the bridge's tick at its last answer
         self.last_answer = -math.inf
         self._sent_at: float | None = None
         self._open()
@@ -88,6 +101,8 @@ class PlatformLink:
             return
         self.state = st.get("state")
         self.reason = st.get("reason") or ""
+        tick = st.get("tick")
+        self.tick = tick if isinstance(tick, int) and not isinstance(tick, bool) else None
         self.last_answer = time.monotonic()
 
     def ask(self, timeout_s: float) -> str | None:
@@ -101,6 +116,26 @@ class PlatformLink:
             return self.state
         self._open()  # a REQ socket without its reply cannot send again
         return None
+
+    def settle(self, ticks: int = 2, timeout_s: float = 1.0) -> bool:
+        """Wait until the bridge has run ``ticks`` more ticks after the one that answered a
+        request sent now: every message sent before this call has then been taken from its
+        socket (each tick takes all that came, before it answers). Counted in the bridge's
+        ticks, so a stalled bridge is waited for (its stale rule counts ticks too); False
+        when it does not answer within ``timeout_s``."""
+        deadline = time.monotonic() + timeout_s
+        if self._sent_at is not None:  # a request in flight was sent before: not this one
+            if self.ask(max(deadline - time.monotonic(), 0.0)) is None:
+                return False
+        first: int | None = None
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0 or self.ask(left) is None or self.tick is None:
+                return False
+            if first is None:
+                first = self.tick
+            elif self.tick >= first + ticks:
+                return True
 
     def poll(self, every_s: float = 0.05) -> bool:
         """Never blocks: takes a reply if one came, sends the next request when due; True
@@ -141,11 +176,147 @@ def _load_key(path: str, what: str, secret: bool) -> tuple[bytes, bytes | None]:
     return public, sec
 
 
+#: Said once per process: the start pose's stream did not get real-time priority.
+_READY_WARNED: list[str] = []
+
+
+class ReadyStream:
+    """The parent's side of ``python -m io_devices.ready_stream``: the process that streams a
+    pose as ``ready`` at 100 Hz between runs, outside this interpreter and its lock (see that
+    module for why and for the pipe's protocol).
+
+    ``start`` hands it the pose and the ``seq`` to go on from; ``stop`` returns the next
+    ``seq`` and the stamp of its last message once it has sent its last one, so the caller's
+    own stream continues the same ``seq`` (one stream, as the bridge sees it). If the parent
+    dies, its end of the pipe closes and the stream stops: the bridge fades.
+    """
+
+    PERIOD_S = 0.01
+    #: How long the process may take to come up (an interpreter start on a loaded machine).
+    UP_TIMEOUT_S = 15.0
+    #: How long ``stop`` waits for the answer before it kills the process (it streams on
+    #: meanwhile: a slow answer delays the run's start, it leaves no silence).
+    STOP_TIMEOUT_S = 5.0
+
+    def __init__(self, endpoint: str, *, hwm: int, priority: int,
+                 curve: dict[str, str] | None) -> None:
+        root = str(Path(__file__).resolve().parents[1])
+        env = dict(os.environ)
+        env["PYTHONPATH"] = os.pathsep.join(
+            [root, *([env["PYTHONPATH"]] if env.get("PYTHONPATH") else [])])
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "io_devices.ready_stream"], stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE, stderr=None, env=env, close_fds=True,
+            start_new_session=True,  # the terminal's Ctrl-C is the parent's
+        )
+        self._buf = b""
+        self.seq0 = 0
+        self.started_ns = 0
+        self.streaming = False
+        self.priority = ""
+        self._write({"endpoint": endpoint, "hwm": hwm, "priority": priority,
+                     "period_s": self.PERIOD_S, "curve": curve})
+        up = self._answer(self.UP_TIMEOUT_S)
+        if not up or not up.get("up"):
+            self.kill()
+            why = (up or {}).get("error") or "no answer"
+            raise UsageError(f"--motion {endpoint}: the start pose's stream (a process of its "
+                             f"own, io_devices/ready_stream.py) did not start: {why}")
+        self.priority = str(up.get("priority"))
+        if priority > 0 and not self.priority.startswith("SCHED_FIFO") and not _READY_WARNED:
+            _READY_WARNED.append(self.priority)
+            print(f"lrsim: warning: the start pose's stream between runs runs at "
+                  f"{self.priority}: on a busy machine it may fall silent and fade the "
+                  "platform (`lrsim preflight`)", file=sys.stderr, flush=True)
+
+    @property
+    def alive(self) -> bool:
+        return self.proc.poll() is None
+
+    def _write(self, obj: dict) -> bool:
+        try:
+            os.write(self.proc.stdin.fileno(), (json.dumps(obj) + "\n").encode())
+            return True
+        except (OSError, ValueError):  # it died (a broken pipe) or was closed
+            return False
+
+    def _answer(self, timeout_s: float) -> dict | None:
+        fd = self.proc.stdout.fileno()
+        deadline = time.monotonic() + timeout_s
+        while b"\n" not in self._buf:
+            left = deadline - time.monotonic()
+            if left <= 0 or not select.select([fd], [], [], left)[0]:
+                return None
+            data = os.read(fd, 4096)
+            if not data:
+                return None
+            self._buf += data
+        line, self._buf = self._buf.split(b"\n", 1)
+        try:
+            obj = json.loads(line)
+        except ValueError:
+            return None
+        return obj if isinstance(obj, dict) else None
+
+    def start(self, pose: dict[str, float], seq: int, not_before_ns: int = 0) -> bool:
+        """Stream ``pose`` with seq ``seq`` on, the first message not before
+        ``not_before_ns`` (CLOCK_MONOTONIC). False: the process is gone."""
+        self.seq0, self.started_ns = seq, time.monotonic_ns()
+        self.streaming = self._write({"cmd": "pose", "pose": pose, "seq": seq,
+                                      "not_before_ns": not_before_ns})
+        return self.streaming
+
+    def stop(self) -> tuple[int, int]:
+        """Stop the stream; (the next seq, the stamp of its last message, 0 for none) once
+        it will send nothing more. A process that does not answer is killed, and the seq
+        goes on from the most it can have sent (it never sends faster than its period)."""
+        if not self.streaming:
+            return self.seq0, 0
+        self.streaming = False
+        if self._write({"cmd": "stop"}):
+            ans = self._answer(self.STOP_TIMEOUT_S)
+            if ans is not None and "stopped" in ans:
+                return int(ans["stopped"]), int(ans.get("last_ns") or 0)
+        elapsed = (time.monotonic_ns() - self.started_ns) / 1e9
+        self.kill()
+        return self.seq0 + int(elapsed / self.PERIOD_S) + 2, time.monotonic_ns()
+
+    def kill(self) -> None:
+        if self.alive:
+            self.proc.kill()
+        self.proc.wait(5)
+        self._close_pipes()
+
+    def close(self) -> None:
+        """Stop and end the process (quit, then the end of its stdin)."""
+        if self.alive:
+            self._write({"cmd": "quit"})
+            self._close_pipes()
+            try:
+                self.proc.wait(2.0)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(5)
+        self._close_pipes()
+
+    def _close_pipes(self) -> None:
+        for f in (self.proc.stdin, self.proc.stdout):
+            try:
+                if f is not None:
+                    f.close()
+            except OSError:
+                pass
+
+
 class MotionPublisher(SinkBase):
     """Loop sink: one motion message per tick to the bridge at ``endpoint``.
 
     ``hold`` once at start (the run has not begun), ``run`` every tick, ``end`` once when the
-    stream stops. By default the stream stops when the run's sink is closed. With
+    stream stops; a prepared stream sends ``ready`` (the start pose) before tick 0 and between
+    runs instead, from a process of its own (``ReadyStream``). ``rt_priority``: that
+    process's SCHED_FIFO priority (None: the config's ``timing.rt_priority``).
+
+    By default the stream stops when the run's sink is closed. With
     ``persistent=True`` (one stream over several runs, e.g. a lab session) closing a run sends
     ``hold`` and keeps the socket; ``shutdown()`` sends ``end`` and closes it. Pose values of
     hold/end messages are the last ones sent; the bridge never moves to them. CURVE keys come
@@ -153,7 +324,8 @@ class MotionPublisher(SinkBase):
     """
 
     def __init__(
-        self, endpoint: str | None, cfg: DeviceConfig, *, persistent: bool = False
+        self, endpoint: str | None, cfg: DeviceConfig, *, persistent: bool = False,
+        rt_priority: int | None = None,
     ) -> None:
         import zmq
 
@@ -190,6 +362,7 @@ class MotionPublisher(SinkBase):
                 "motion.curve_secret_key and motion.curve_server_key: give both or neither"
             )
         self.curve = bool(m.curve_secret_key)
+        self._curve_keys: dict[str, str] | None = None
         if self.curve:
             try:
                 pub, sec = _load_key(m.curve_secret_key, "motion.curve_secret_key", True)
@@ -200,6 +373,8 @@ class MotionPublisher(SinkBase):
             sock.curve_publickey = pub
             sock.curve_secretkey = sec
             sock.curve_serverkey = server
+            self._curve_keys = {"public": pub.decode(), "secret": sec.decode(),
+                                "server": server.decode()}
         try:
             sock.connect(self.endpoint)
         except zmq.ZMQError as exc:
@@ -207,14 +382,21 @@ class MotionPublisher(SinkBase):
             raise UsageError(f"--motion {self.endpoint}: {exc}") from None
         self._sock = sock
         self._pack = msgpack.Packer(use_bin_type=True).pack
-        # pre-positioning (``prepare``): the start pose streamed as "ready" between runs
+        # pre-positioning (``prepare``): the start pose streamed as "ready" between runs, by
+        # a process of its own (``ReadyStream``); one stream with this one's: seq goes on
         self.link: PlatformLink | None = None
         self.ready_pose: dict[str, float] | None = None
         self.ready_s: float | None = None
-        self._ready_stop = threading.Event()
-        self._ready_thread: threading.Thread | None = None
+        timing = getattr(cfg, "timing", None)
+        self.ready_priority = int(rt_priority if rt_priority is not None
+                                  else getattr(timing, "rt_priority", 0))
+        self._ready: ReadyStream | None = None
         self._ready_on = False
-        self._send_lock = threading.Lock()
+        self._ready_streamed: dict[str, float] | None = None
+        self._last_send_ns = 0  # stamp of this process's last message
+        self._sent_own = False  # this process sent since the ready process last streamed
+        bridge = getattr(cfg, "bridge", None)
+        self.handover_ns = int(handover_gap_s(getattr(bridge, "rate_hz", 200.0)) * 1e9)
         self._info: RunInfo | None = None
         self.platform_changes: list[list] = []
         self.left_tracking = False
@@ -259,41 +441,68 @@ class MotionPublisher(SinkBase):
         state = self.link.ask(timeout_s)
         return state, (self.link.reason if state is not None else "")
 
+    def pre_position(self, cfg: DeviceConfig) -> None:
+        """Stream the start pose of the run ``cfg`` describes now, without waiting for the
+        bridge (a session's trigger screen: the platform engages while the subject gets
+        ready; ``prepare`` then finds it TRACKING)."""
+        if self.link is None:
+            self.link = PlatformLink(self._ctx, cfg.bridge.control)  # type: ignore[attr-defined]
+        self.ready_pose = start_pose(cfg)
+        self.wait_connected(cfg.motion.connect_wait_s)
+        self._start_ready()
+
     def _start_ready(self) -> None:
-        """Stream the start pose at 100 Hz from a thread (only between runs: the loop's own
-        messages never overlap it, the run's first tick halts it)."""
-        if self._ready_on:
+        """Stream ``ready_pose`` from the ready process (only between runs: the loop's own
+        messages never overlap it, ``_halt_ready`` hands the stream back). It starts once the
+        bridge has taken this process's last message (``_settle``; with no bridge answering,
+        ``handover_ns`` after it), so the bridge sees one stream in seq order."""
+        if self._ready_on and self._ready_streamed == self.ready_pose:
             return
-        if self._ready_thread is not None:  # halted at a run's tick 0: gone or going
-            self._ready_thread.join(2.0)
-        self._ready_stop.clear()
+        if self._ready_on:  # another pose: the same process, so no handover gap is needed
+            self._halt_ready(wait=False)
+        if self._ready is not None and not self._ready.alive:
+            self._ready.close()
+            self._ready = None
+        if self._ready is None:
+            self._ready = ReadyStream(self.endpoint, hwm=self.cfg.motion.send_hwm,
+                                      priority=self.ready_priority, curve=self._curve_keys)
+        pose = dict(self.ready_pose or {})
+        not_before = 0
+        if self._sent_own:  # this process sent since: the bridge takes its last one first
+            self._sent_own = False
+            if not self._settle():
+                not_before = self._last_send_ns + self.handover_ns
+        self._ready.start(pose, self.seq, not_before)
         self._ready_on = True
+        self._ready_streamed = pose
+        self._last = pose
+        self._t = 0.0
 
-        def stream() -> None:
-            while not self._ready_stop.wait(0.01):
-                with self._send_lock:  # halted under the lock: no send after the run's first
-                    if self._ready_stop.is_set():
-                        return
-                    self._last = dict(self.ready_pose)
-                    self._t = 0.0
-                    self._send("ready")
-
-        self._ready_thread = threading.Thread(target=stream, name="lrsim-motion-ready",
-                                              daemon=True)
-        self._ready_thread.start()
-
-    def _halt_ready(self) -> None:
-        """Stop the start pose's stream without waiting for its thread: after this it sends
-        nothing (it checks under the same lock), so the run's first tick can call it."""
-        with self._send_lock:
-            self._ready_stop.set()
+    def _halt_ready(self, wait: bool = True) -> None:
+        """Take the stream back from the ready process: once it has sent its last, its seq
+        goes on here; with ``wait``, once the bridge has taken that last one (about three
+        bridge ticks)."""
+        if not self._ready_on:
+            return
         self._ready_on = False
+        assert self._ready is not None
+        seq, last_ns = self._ready.stop()
+        self.seq = max(self.seq, seq)
+        if wait and last_ns and not self._settle():
+            left = last_ns + self.handover_ns - time.monotonic_ns()
+            if left > 0:  # no bridge answering: at least a gap longer than its tick
+                time.sleep(left / 1e9)
 
-    def _stop_ready(self) -> None:
+    def _settle(self) -> bool:
+        """Wait until the bridge has taken every message sent so far (``PlatformLink.settle``)
+        before the other sender goes on: two sockets, and ZMQ keeps no order between them."""
+        return self.link is not None and self.link.settle(2, 1.0)
+
+    def before_first_tick(self) -> None:
+        """The loop, once every sink has started, just before its clock starts: the start
+        pose's stream stops here and this process's ticks take over (the other sinks' starts,
+        a window's fonts or a recorder's header, ran while it still streamed)."""
         self._halt_ready()
-        if self._ready_thread is not None:
-            self._ready_thread.join(2.0)
-            self._ready_thread = None
 
     # --- the sink protocol
     def start(self, run: RunInfo) -> None:
@@ -326,7 +535,7 @@ class MotionPublisher(SinkBase):
         return self._subscribed
 
     def on_frame(self, k: int, frame: np.ndarray) -> None:
-        if self._ready_on:  # the run's first tick: the start pose's stream ends here
+        if self._ready_on:  # a loop that called no ``before_first_tick``: it ends here
             self._halt_ready()
         self._last = cue(frame, self.cfg, self._rates)
         self._t = float(frame[ch.T])
@@ -340,6 +549,13 @@ class MotionPublisher(SinkBase):
             if self._info is not None and self._info.post is not None:
                 self._info.post("platform", {"state": link.state, "reason": link.reason})
 
+    def after_last_tick(self) -> None:
+        """The run's ticks are over: a persistent, prepared stream hands back to its start
+        pose at once (the recorder's footer and the window close after this, and must not
+        leave the bridge a silence)."""
+        if self.persistent and self.ready_pose is not None and self._sock is not None:
+            self._start_ready()
+
     def stats(self) -> dict[str, Any]:
         out: dict[str, Any] = {
             "motion_sent": self.sent,
@@ -347,6 +563,8 @@ class MotionPublisher(SinkBase):
             "motion_connected": self.connected,
         }
         if self.link is not None:
+            if self._ready is not None:
+                out["platform_ready_stream"] = self._ready.priority
             out.update({"platform_ready_s": self.ready_s,
                         "platform_states": self.platform_changes,
                         "platform_left_tracking": self.left_tracking})
@@ -365,15 +583,20 @@ class MotionPublisher(SinkBase):
         self.shutdown()
 
     def hold(self) -> None:
-        """A ``hold`` message now (between runs of a persistent stream)."""
+        """A ``hold`` message now (between runs of a persistent stream): the start pose's
+        stream, if on, stops first."""
         if self._sock is not None:
+            self._halt_ready()
             self._send("hold")
 
     def shutdown(self) -> None:
         """``end`` once, then close the socket (waits at most 100 ms for it to leave)."""
         if self._sock is None:
             return
-        self._stop_ready()
+        self._halt_ready()
+        if self._ready is not None:
+            self._ready.close()
+            self._ready = None
         if self.link is not None:
             self.link.close()
             self.link = None
@@ -398,7 +621,10 @@ class MotionPublisher(SinkBase):
         }
 
     def _send(self, mode: str) -> None:
-        data = self._pack(self.message(mode))
+        msg = self.message(mode)
+        data = self._pack(msg)
+        self._last_send_ns = msg["stamp_ns"]
+        self._sent_own = True
         self.seq += 1
         try:
             self._sock.send(data, self._zmq.NOBLOCK)

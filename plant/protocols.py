@@ -50,6 +50,8 @@ class Sink(Protocol):
 
     def start(self, run: RunInfo) -> None: ...
 
+    # optional: ``before_first_tick()`` and ``after_last_tick()`` (see SinkBase)
+
     def on_event(self, k: int, name: str, data: dict) -> None: ...
 
     def on_frame(self, k: int, frame: np.ndarray) -> None: ...
@@ -118,6 +120,14 @@ class SinkBase:
 
     def start(self, run: RunInfo) -> None:
         pass
+
+    def before_first_tick(self) -> None:
+        """Once every sink has started, just before the clock starts (a motion stream hands
+        its start pose's stream over to the ticks here)."""
+
+    def after_last_tick(self) -> None:
+        """Once the ticks are over (completed, aborted or failed), before ``stats`` and the
+        closes (a motion stream streams its start pose again from here)."""
 
     def on_event(self, k: int, name: str, data: dict) -> None:
         pass

@@ -1,0 +1,155 @@
+"""The start pose's stream between runs comes from a process of its own
+(io_devices/ready_stream.py): it keeps the bridge TRACKING while the simulator's interpreter
+is held (a C call that never lets go of the lock, as a numba load or a big write does), hands
+the stream to the run's ticks and back in seq order, and stops when the simulator is killed,
+so that the bridge fades. Real ``lrsim bridge --platform sim --log`` processes, the bridge's
+default stale gap (100 ms)."""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import signal
+import subprocess
+import textwrap
+import time
+from pathlib import Path
+
+from motion_setup import ENV, PY, ROOT, Bridge
+
+from io_devices.bridge_log import read_log, stream_silences
+
+# the default stale gap; a wider age limit than the default 50 ms (a loaded CI machine); fast
+# lateral limits so that engaging from neutral takes about 2 s
+YAML = """\
+bridge:
+  stale_ms: 100.0
+  max_age_ms: 250.0
+  engage_velocity_fraction: 1.0
+  lateral: {position: 4.5, velocity: 3.0, acceleration: 4.0}
+  monitor:
+    lateral: {position: 4.65, velocity: 3.5, acceleration: 5.0, following_error: 0.3}
+"""
+
+
+def hold_the_interpreter(seconds: float) -> float:
+    """One C call that holds the interpreter lock for about ``seconds`` (a backtracking
+    regex, 2^n steps; ``re`` never releases the lock); how long it held it."""
+    pat = re.compile(r"(a+)+$")
+    t0 = time.perf_counter()
+    pat.match("a" * 16 + "b")
+    one = max(time.perf_counter() - t0, 1e-6)
+    n = 16 + max(0, round(math.log2(seconds / one)))
+    t0 = time.perf_counter()
+    pat.match("a" * n + "b")
+    return time.perf_counter() - t0
+
+
+def events(lines: list[dict]) -> list[str]:
+    return [r["event"] for r in lines if r.get("event")]
+
+
+def test_the_start_pose_streams_while_the_interpreter_is_held(tmp_path):
+    from app.config import load_config
+    from app.runs import Rig, RunSpec, fly
+
+    bridge = Bridge(tmp_path, "--platform", "sim", yaml=YAML)
+    held = []
+    try:
+        lab = tmp_path / "lab.yaml"
+        lab.write_text(f"bridge: {{control: '{bridge.control}'}}\n")
+        cfg = load_config(str(lab))
+        with Rig.open(cfg, window=False, motion=bridge.endpoint) as rig:
+            for i in range(2):
+                out = fly(RunSpec(cfg, input="model", seed=i, realtime=True, duration_s=0.5,
+                                  motion=bridge.endpoint), rig)
+                assert out.complete and not out.timing["platform_left_tracking"]
+                if i == 0:  # between the runs: the interpreter held for a second
+                    held.append(hold_the_interpreter(1.0))
+        time.sleep(0.2)
+        assert bridge.terminate() == 0
+    finally:
+        bridge.close()
+    assert held[0] > 0.5  # 5 stale gaps: a thread of this interpreter would have faded
+    lines = read_log(bridge.log)
+    # engaged once (run 1's start pose), TRACKING through run 1, the second between the runs
+    # and run 2; the fade comes only at the end
+    ev = events(lines)
+    assert [e.split(":")[0] for e in ev] == [
+        "PARKED->ENGAGING", "ENGAGING->TRACKING", "TRACKING->FADING", "FADING->PARKED"], ev
+    assert ev[2].endswith(("end of stream", "stop requested")), ev
+    # no silence near the stale gap, exact (consecutive seq) or at the bridge's arrivals,
+    # including the two hand-overs between the ready process and the runs' ticks
+    sil = stream_silences(lines)
+    assert sil["ready_send_gap"]["ms"] < 50.0 and sil["handover_send_gap"]["ms"] < 50.0, sil
+    assert sil["messages"] > 150
+    foot = lines[-1]
+    # one stream in seq order: nothing rejected (a reordered hand-over would be 'seq')
+    assert foot["rejected"] == 0 and foot["streams"] == 1, foot
+
+
+CHILD = """\
+import sys, time
+from app.config import load_config
+from io_devices.motion import MotionPublisher
+cfg = load_config(sys.argv[2])
+pub = MotionPublisher(sys.argv[1], cfg, persistent=True)
+pub.pre_position(cfg)
+print(pub._ready.proc.pid, flush=True)
+time.sleep(120)
+"""
+
+
+def _gone(pid: int) -> bool:
+    """No such process, or a zombie nobody reaped (the container's init may not)."""
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except OSError:
+        return True
+    return stat.rsplit(")", 1)[1].split()[0] in ("Z", "X")
+
+
+def test_kill9_of_the_simulator_stops_the_stream_and_the_bridge_fades(tmp_path):
+    bridge = Bridge(tmp_path, "--platform", "sim", yaml=YAML)
+    sim = None
+    try:
+        lab = tmp_path / "lab.yaml"
+        lab.write_text(f"bridge: {{control: '{bridge.control}'}}\n")
+        sim = subprocess.Popen([PY, "-c", textwrap.dedent(CHILD), bridge.endpoint, str(lab)],
+                               cwd=ROOT, env=ENV, stdout=subprocess.PIPE, text=True)
+        ready_pid = int(sim.stdout.readline())
+        bridge.wait_state("TRACKING", 60.0)
+        assert not _gone(ready_pid)
+        os.kill(sim.pid, signal.SIGKILL)
+        sim.wait(10)
+        deadline = time.monotonic() + 5.0
+        while not _gone(ready_pid) and time.monotonic() < deadline:
+            time.sleep(0.02)
+        assert _gone(ready_pid), "the ready stream outlived its simulator"
+        bridge.wait_state("PARKED", 30.0)
+        assert bridge.terminate() == 0
+    finally:
+        if sim is not None and sim.poll() is None:
+            sim.kill()
+            sim.wait(5)
+        bridge.close()
+    lines = read_log(bridge.log)
+    ev = events(lines)
+    assert [e.split(":")[0] for e in ev] == [
+        "PARKED->ENGAGING", "ENGAGING->TRACKING", "TRACKING->FADING", "FADING->PARKED"], ev
+    assert ev[2].endswith("stale stream"), ev  # no "end": the stream just stopped
+    # after the fade began no message moved the platform again (no valid message arrived)
+    fade = next(i for i, r in enumerate(lines) if "TRACKING->FADING" in r.get("event", ""))
+    assert all(r.get("arrival_age_ms") is None for r in lines[fade:] if r["kind"] == "tick")
+
+
+def test_the_ready_process_refuses_a_bad_endpoint_in_one_line(tmp_path):
+    """A ready process that cannot connect says why, and the parent makes it a UsageError."""
+    import pytest
+
+    from io_devices.motion import ReadyStream
+    from plant.errors import UsageError
+
+    with pytest.raises(UsageError, match="did not start"):
+        ReadyStream("nosuch://x", hwm=4, priority=0, curve=None)
