@@ -6,7 +6,8 @@ the config (``quality``): late ticks (a tick that starts more than the clock's l
 ``display_min_fps``,
 and a motion stream that was asked for but not connected or lost messages. ``degraded``
 says "look at this run", ``invalid`` "do not count it" (a protocol may repeat it). A run on
-the simulated clock has no timing to judge: ``ok``.
+the simulated clock has no timing to judge: ``ok``; a replay faster than real time
+(``--speed`` > 1) is not judged by the display rule (it says so in its reasons).
 """
 
 from __future__ import annotations
@@ -62,7 +63,14 @@ def judge(timing: dict, q: Quality, *, ticks: int, motion: bool = False) -> dict
     elif max_late > q.degraded_max_late_ms:
         say("degraded", f"a tick {max_late:.1f} ms late (limit {q.degraded_max_late_ms:g} ms)")
     fps = timing.get("frames_presented_per_s")
-    if fps is not None and q.display_fallback != "ok" and not fps >= q.display_min_fps:
+    speed = float(timing.get("speed") or 1.0)
+    if fps is not None and speed > 1.0:
+        # a replay faster than real time: its loop runs 100 x speed ticks a second beside
+        # the window (at 20x about 33 frames a second are shown); nobody is measured by
+        # what it shows, so the rule for a subject's display does not apply
+        reasons.append(f"display not judged: a replay at {speed:g}x real time "
+                       f"({fps:.1f} frames a second)")
+    elif fps is not None and q.display_fallback != "ok" and not fps >= q.display_min_fps:
         say(q.display_fallback, f"the display presented {fps:.1f} frames a second "
                                 f"({timing.get('frames_presented')} frames; limit "
                                 f"{q.display_min_fps:g})")

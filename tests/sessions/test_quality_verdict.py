@@ -122,3 +122,21 @@ def test_a_session_repeats_an_invalid_run_when_the_protocol_says_so(tmp_path, cf
     proto2 = Protocol(training=Training(rule="fixed", runs=1), measurement=Measurement(runs=2))
     r2 = SessionRunner(tmp_path, "Q2", protocol=proto2, config=c)
     assert len(r2.run_session(fly_plan)) == 3
+
+
+@pytest.mark.parametrize("speed, verdict", [(20.0, "ok"), (1.0, "degraded"), (None, "degraded")])
+def test_a_replay_faster_than_real_time_is_not_judged_by_the_display_rule(speed, verdict):
+    """lrsim replay --speed 20 shows ~33 frames a second (its loop runs 2000 ticks a second
+    beside the window): the rule for a subject's display (50) does not apply to it, and the
+    reasons say so; at real time the same rate is degraded."""
+    rec = {**CLEAN, "frames_presented": 33, "frames_presented_per_s": 33.0}
+    if speed is not None:
+        rec["speed"] = speed
+    v = judge(rec, Q, ticks=2000)
+    assert v["verdict"] == verdict, v
+    if speed == 20.0:
+        assert v["verdict_reasons"] == [
+            "display not judged: a replay at 20x real time (33.0 frames a second)"]
+    # the ticks are judged at any speed
+    late = judge({**rec, "late_ticks": 1, "lateness_max_ms": 2.4}, Q, ticks=2000)
+    assert late["verdict"] == "degraded"

@@ -104,6 +104,11 @@ def test_replay_at_speed_20_draws_the_time_bar_and_saves_screenshots(
     # newest of them at the rate it can
     assert t["replay_draw_every_tick"] == 20 and t["frames_handed"] == 18
     assert 1 <= t["frames_presented"] == t["render_frames"] <= 18
+    # ... which is far below a subject's display rule (quality.display_min_fps, 50 a
+    # second) and is not judged by it: the verdict's reasons say so
+    why = out["verdict_reasons"]
+    assert any(r.startswith("display not judged: a replay at 20x real time") for r in why)
+    assert not any("presented" in r for r in why), why
     # the replayed physics is the recorded one
     rec = read_run(short_run).footer["metrics"]
     assert out["rms_ey_m"] == rec["rms_ey_m"] and out["max_ey_m"] == rec["max_ey_m"]
