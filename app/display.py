@@ -117,12 +117,15 @@ class Window:
         screen: str = "",
         info: dict | None = None,
         pump: EventPump = PUMP,
+        refresh: Callable[[], bool] | None = None,
     ) -> str:
         """Draw a still screen and wait for an answer: ``keys`` maps pygame key codes to
         answers, a trigger press (joystick button, click, space, Enter, unless those keys are
         in ``keys``) answers ``trigger`` if given; closing the window answers "quit", the end
         of ``seconds`` "timeout". Events that arrived before the screen (keys pressed during
-        the run) are dropped first, so a stale press never answers a question."""
+        the run) are dropped first, so a stale press never answers a question. ``refresh``
+        is called about 100 times a second between the event checks and must never block;
+        when it returns True the screen is drawn again (e.g. the platform's state)."""
         pygame = self.pygame
         pump.pump()
         draw(self.canvas)
@@ -144,6 +147,9 @@ class Window:
                     return trigger
             if time.perf_counter() >= end:
                 return "timeout"
+            if refresh is not None and refresh():
+                draw(self.canvas)
+                self.flip()
             time.sleep(0.01)
 
     def close(self) -> None:

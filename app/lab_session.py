@@ -39,7 +39,8 @@ class Session:
 
         check_folder(args.data or "data", "data folder")  # a file in the way: one line
         # Before the runner writes anything: a bad endpoint must not leave an empty session.
-        self.rig = Rig.open(cfg, window=False, motion=args.motion, lsl=args.lsl)
+        self.rig = Rig.open(cfg, window=False, motion=args.motion, lsl=args.lsl,
+                            rt_priority=args.rt_priority)
         try:
             self.runner = SessionRunner(
                 args.data or "data",
@@ -65,15 +66,16 @@ class Session:
         return keys
 
     def ask(self, screen: str, draw, seconds: float = math.inf, *, trigger: str | None = None,
-            info: dict | None = None, **extra: str) -> str:
+            info: dict | None = None, refresh=None, **extra: str) -> str:
         """A session screen with the operator keys; P pauses it (the paused screen holds
-        until P again). Returns the answer; a closed window counts as "abort"."""
+        until P again). Returns the answer; a closed window counts as "abort". ``refresh``:
+        see ``Window.ask``."""
         from scenes import overlay
 
         keys = self._keys(**extra)
         while True:
             ans = self.window.ask(draw, keys, seconds, trigger=trigger, screen=screen,
-                                  info=info)
+                                  info=info, refresh=refresh)
             if ans == "pause":
                 print("  paused (P to continue, Q to end the session)", flush=True)
                 pg = self.window.pygame
@@ -98,12 +100,36 @@ class Session:
         if self.rig.motion is None:
             return "no motion", "no motion"
         state, reason = self.rig.motion.platform_state(0.25)
+        return self._platform_line(state, reason)
+
+    def _platform_line(self, state: str | None, reason: str) -> tuple[str, str]:
         if state is None:
             return "no answer", (f"platform: no answer from the bridge on "
                                  f"{self.cfg.bridge.control}")
         if state == "FAULT":
             return state, f"platform FAULT ({reason}): reset it at the bridge"
         return state, f"platform {state}"
+
+    def platform_watch(self, shown: list[str]):
+        """The trigger screen's ``refresh``: the bridge's state asked about 4 times a second
+        without ever waiting (one request in flight, ``PlatformLink.poll``), so the
+        experimenter sees ENGAGING turn into TRACKING; ``shown[0]`` is the line the screen
+        draws. Each change is also a line on the console. None without motion."""
+        link = self.rig.motion.link if self.rig.motion is not None else None
+        if link is None:
+            return None
+
+        def refresh() -> bool:
+            if not link.poll(0.25):
+                return False
+            _, line = self._platform_line(link.state, link.reason)
+            if line == shown[0]:
+                return False
+            shown[0] = line
+            print(f"  {line}", flush=True)
+            return True
+
+        return refresh
 
     # ------------------------------------------------------------------ the stick
     def needs_calibration(self) -> bool:
@@ -347,14 +373,18 @@ class Session:
                 print("  training continues", flush=True)
             cond = plan.condition
             detail = f"condition {cond.name}" if len(r.protocol.conditions) > 1 else ""
+            if self.rig.motion is not None:  # the platform engages on this run's start pose
+                self.rig.motion.pre_position(plan.config)  # while the subject gets ready
             state, line = self.platform()
             print(f"  run {plan.number} ({plan.kind}, {cond.name}, input {cond.input}): "
                   f"waiting for the trigger / space; {line}", flush=True)
+            shown = [line]
             ans = self.ask(
                 "trigger",
-                lambda c, p=plan, d=detail, ln=line: overlay.draw_trigger(
-                    c, p.number, p.kind, d, platform=ln),
+                lambda c, p=plan, d=detail, ln=shown: overlay.draw_trigger(
+                    c, p.number, p.kind, d, platform=ln[0]),
                 trigger="start", info={**info, "platform": state},
+                refresh=self.platform_watch(shown),
             )
             if ans == "abort":
                 r.abort_session()
@@ -406,10 +436,10 @@ class Session:
 
 
 def _preload() -> None:
-    """Import now what the screens between runs use (the learning curve's matplotlib): with
-    motion the next run's start pose streams from a thread meanwhile, and a first import
-    holds the GIL for tens of ms at a time (65 ms measured on a loaded machine); the bridge
-    fades a stream silent for its stale gap (100 ms)."""
+    """Import now what the screens between runs use (the learning curve's matplotlib): a
+    first import holds the interpreter for tens of ms at a time (65 ms measured on a loaded
+    machine), which would make the first score screen late (the start pose's stream runs in
+    a process of its own and no longer pauses for it)."""
     import matplotlib
 
     matplotlib.use("Agg")

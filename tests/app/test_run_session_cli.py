@@ -232,10 +232,11 @@ def test_session_with_operator_keys_plateau_and_motion(tmp_path, lab, capsys,
     assert not op.steps, f"script not used up: {op.steps}"
     assert [i["run"] for s, i in op.seen if s == "trigger"] == [1, 1, 2, 3, 4, 5, 6, 7]
     # the trigger screen (and the console) shows the platform's state, asked as it is shown:
-    # parked before run 1 (it engages on run 1's start pose), then tracking the next run's
-    # start pose between the runs
-    assert [i["platform"] for s, i in op.seen if s == "trigger"] == [
-        "PARKED", "PARKED"] + ["TRACKING"] * 6
+    # before run 1 it has only begun to engage on run 1's start pose (streamed from the
+    # first trigger screen on; the key comes at once), then it tracks the next run's start
+    # pose between the runs
+    seen = [i["platform"] for s, i in op.seen if s == "trigger"]
+    assert set(seen[:2]) <= {"PARKED", "ENGAGING"} and seen[2:] == ["TRACKING"] * 6, seen
     assert out.count("waiting for the trigger / space; platform TRACKING") == 6
 
     side = yaml.safe_load((ses / "session.yaml").read_text())
