@@ -40,7 +40,7 @@ class Session:
         check_folder(args.data or "data", "data folder")  # a file in the way: one line
         # Before the runner writes anything: a bad endpoint must not leave an empty session.
         self.rig = Rig.open(cfg, window=False, motion=args.motion, lsl=args.lsl,
-                            rt_priority=args.rt_priority)
+                            rt_priority=getattr(args, "rt_priority", None))
         try:
             self.runner = SessionRunner(
                 args.data or "data",

@@ -214,6 +214,7 @@ class ReadyStream:
         self.started_ns = 0
         self.streaming = False
         self.priority = ""
+        self.sent = self.dropped = 0  # the process's counts at its last stop
         self._write({"endpoint": endpoint, "hwm": hwm, "priority": priority,
                      "period_s": self.PERIOD_S, "curve": curve})
         up = self._answer(self.UP_TIMEOUT_S)
@@ -276,6 +277,8 @@ class ReadyStream:
         if self._write({"cmd": "stop"}):
             ans = self._answer(self.STOP_TIMEOUT_S)
             if ans is not None and "stopped" in ans:
+                self.sent = int(ans.get("sent") or 0)
+                self.dropped = int(ans.get("dropped") or 0)
                 return int(ans["stopped"]), int(ans.get("last_ns") or 0)
         elapsed = (time.monotonic_ns() - self.started_ns) / 1e9
         self.kill()
@@ -557,9 +560,10 @@ class MotionPublisher(SinkBase):
             self._start_ready()
 
     def stats(self) -> dict[str, Any]:
-        out: dict[str, Any] = {
-            "motion_sent": self.sent,
-            "motion_dropped": self.dropped,
+        ready = self._ready
+        out: dict[str, Any] = {  # the start pose's messages too (up to its last hand-over)
+            "motion_sent": self.sent + (ready.sent if ready is not None else 0),
+            "motion_dropped": self.dropped + (ready.dropped if ready is not None else 0),
             "motion_connected": self.connected,
         }
         if self.link is not None:
