@@ -459,7 +459,8 @@ class MotionPublisher(SinkBase):
         messages never overlap it, ``_halt_ready`` hands the stream back). It starts once the
         bridge has taken this process's last message (``_settle``; with no bridge answering,
         ``handover_ns`` after it), so the bridge sees one stream in seq order."""
-        if self._ready_on and self._ready_streamed == self.ready_pose:
+        alive = self._ready is not None and self._ready.alive
+        if self._ready_on and alive and self._ready_streamed == self.ready_pose:
             return
         if self._ready_on:  # another pose: the same process, so no handover gap is needed
             self._halt_ready(wait=False)

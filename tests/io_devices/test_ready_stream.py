@@ -153,3 +153,40 @@ def test_the_ready_process_refuses_a_bad_endpoint_in_one_line(tmp_path):
 
     with pytest.raises(UsageError, match="did not start"):
         ReadyStream("nosuch://x", hwm=4, priority=0, curve=None)
+
+
+def test_with_curve_the_ready_process_is_an_allowed_simulator(tmp_path):
+    """The ready process gets the simulator's CURVE keys over its pipe: a CURVE bridge
+    engages on its start pose and tracks it, with no authentication failure."""
+    import json
+
+    from app.config import load_config
+    from io_devices.motion import MotionPublisher
+
+    keys = tmp_path / "keys"
+    made = subprocess.run([PY, "-m", "app", "bridge", "keys", str(keys)], cwd=ROOT, env=ENV,
+                          capture_output=True, text=True, timeout=60)
+    assert made.returncode == 0, made.stderr
+    paths = json.loads(made.stdout.splitlines()[-1])
+    bridge = Bridge(tmp_path, "--platform", "sim", "--curve", str(keys), yaml=YAML)
+    pub = None
+    try:
+        lab = tmp_path / "lab.yaml"
+        lab.write_text(f"bridge: {{control: '{bridge.control}'}}\n"
+                       f"motion:\n  curve_secret_key: {paths['client_secret']}\n"
+                       f"  curve_server_key: {paths['server_public']}\n")
+        cfg = load_config(str(lab))
+        pub = MotionPublisher(bridge.endpoint, cfg, persistent=True)
+        pub.pre_position(cfg)
+        st = bridge.wait_state("TRACKING", 60.0)
+        assert st["auth_failures"] == 0 and st["valid"] > 100 and st["rejected"] == 0, st
+        pub.shutdown()  # "end": the bridge fades
+        pub = None
+        bridge.wait_state("PARKED", 30.0)
+        assert bridge.terminate() == 0
+    finally:
+        if pub is not None:
+            pub.shutdown()
+        bridge.close()
+    ev = events(read_log(bridge.log))
+    assert ev[-2].endswith("TRACKING->FADING: end of stream"), ev
