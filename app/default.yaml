@@ -7,7 +7,8 @@ timing:
   measurement_start_s: 5.0  # run-in 0-5 s, measurement window [5 s, end)
   block_s: 0.5            # frames reach bulk listeners (the recorder) in blocks this long
   rt_priority: 10         # a real-time run's tick thread: SCHED_FIFO priority (1-99) and
-                          # locked memory; 0: normal priority (--rt-priority overrides)
+                          # locked memory; 0: normal priority (--rt-priority overrides);
+                          # also the motion start pose's stream between runs (its process)
 
 target:                   # SPEC §2: 7th-order smooth steps
   distance_m: 121.92      # D = 400 ft
