@@ -94,17 +94,18 @@ class Session:
 
     def platform(self) -> tuple[str, str]:
         """The motion platform's state for the trigger screen and the console: the bridge's
-        state (PARKED, ENGAGING, TRACKING, FADING, FAULT) asked now on its control socket,
+        state (PARKED, ENGAGING, TRACKING, FADING, FAULT) asked now on its control socket
+        (or heard on its status stream, ``motion.status``),
         "no answer" when it does not answer within 0.25 s, "no motion" without --motion;
         and the line that shows it."""
-        from io_devices.motion import status_where
-
         if self.rig.motion is None:
             return "no motion", "no motion"
         state, reason = self.rig.motion.platform_state(0.25)
         return self._platform_line(state, reason)
 
     def _platform_line(self, state: str | None, reason: str) -> tuple[str, str]:
+        from io_devices.motion import status_where
+
         if state is None:
             return "no answer", (f"platform: no answer from the bridge on "
                                  f"{status_where(self.cfg)}")
