@@ -80,11 +80,7 @@ class AxisFade:
         c = self.jerk * dt
         stop = -v / dt  # the acceleration that ends this tick at rest
         at_rest_ok = abs(p + 0.5 * v * dt) <= self.pos
-        # the way the axis is going: its velocity once the acceleration is ramped to 0 at the
-        # jerk limit, not its velocity now (moving slowly down while accelerating hard up,
-        # it is going up: braking "against the motion" would push it up over the limit)
-        ahead = v + a * abs(a) / (2.0 * self.jerk)
-        if ahead > 0.0 or (ahead == 0.0 and a > 0.0):
+        if self._up(p, v, a):
             a1 = max(a - c, -self.acc)
             if v + a1 * dt < 0.0 and a1 <= stop <= a + c and at_rest_ok:
                 a1 = stop
@@ -94,6 +90,27 @@ class AxisFade:
                 a1 = stop
         v1 = v + a1 * dt
         return p + 0.5 * (v + v1) * dt, v1, a1
+
+    def _up(self, p: float, v: float, a: float) -> bool:
+        """Which way to brake against: True for up. The velocity once the acceleration is
+        ramped to 0 at the jerk limit (``ahead``) says where the axis ends up going; where it
+        differs in sign from the velocity now, the axis first goes on the way it moves (about
+        v^2 / 2|a|), then reverses and goes the other way (about its stop from ``ahead``).
+        The brake acts against whichever of the two leaves less room before its position
+        limit: moving slowly down while accelerating hard up, that is the way up (braking
+        against the velocity pushed it over the upper limit); moving up fast while braking
+        hard, 3 mm below the upper limit, it is the way up too (braking against ``ahead`` let
+        it cross by 0.9 mrad)."""
+        ahead = v + a * abs(a) / (2.0 * self.jerk)
+        if v == 0.0 or ahead == 0.0 or (v > 0.0) == (ahead > 0.0):
+            way = ahead if ahead != 0.0 else (v if v != 0.0 else a)
+            return way > 0.0
+        now = v * v / (2.0 * max(abs(a), 1e-12))  # on the way it moves, until it reverses
+        w = abs(ahead)  # then the other way: a jerk-limited stop from w
+        later = w * w / (2.0 * self.acc) + w * self.acc / (2.0 * self.jerk)
+        room_now = self.pos - (p if v > 0.0 else -p) - now
+        room_later = self.pos - (p if ahead > 0.0 else -p) - later
+        return (v > 0.0) if room_now <= room_later else (ahead > 0.0)
 
     def _make_plan(self, p: float, v: float, a: float) -> tuple | None:
         # beyond a limit already (a broken core, or a brake from a state the limiter never

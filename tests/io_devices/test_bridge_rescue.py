@@ -4,6 +4,8 @@ neutral."""
 
 from __future__ import annotations
 
+import os
+
 import pytest
 from hypothesis import given
 from hypothesis import settings as hsettings
@@ -91,7 +93,7 @@ def test_at_neutral_there_is_nothing_to_do() -> None:
     assert ax.done and out == [(0.0, 0.0, 0.0)]
 
 
-@hsettings(max_examples=150, deadline=None)
+@hsettings(max_examples=int(os.environ.get("LRSIM_RESCUE_EXAMPLES", "150")), deadline=None)
 @given(
     st.sampled_from([LAT, ROLL]),
     st.sampled_from([0.005, 0.001, 0.02]),
@@ -139,4 +141,22 @@ def test_moving_slowly_away_while_accelerating_hard_towards_a_limit_the_fade_kee
                                  dt, a, ga * lim.acceleration)
     assert (p, v, a) == pytest.approx((0.5747895, -0.0219368, 3.6), abs=1e-6)
     out, _ = fade(lim, dt, p, v, a)
+    check_fade(lim, dt, out)
+
+
+def test_moving_up_fast_while_braking_hard_just_below_a_limit_the_fade_keeps_it() -> None:
+    """Found by hypothesis in a fresh worktree (2026-12-22), the mirror of the case above: the
+    limiter's state 24 mrad below the roll limit, moving up at 0.34 rad/s and braking at
+    0.66 rad/s^2. Once the brake reached 3.9 rad/s^2, its velocity with the acceleration
+    ramped out pointed down (``ahead`` < 0), so the brake eased off against "down" while the
+    axis still rose: over the limit by 0.9 mrad. The way up, 3 mm from the limit, is the one
+    with less room."""
+    lim, dt = ROLL, 0.005
+    p = v = a = 0.0
+    for _ in range(208):
+        p, v, a = limit_step(p, v, 0.0, lim.velocity, lim, lim.velocity, dt, a,
+                             lim.acceleration)
+    assert (p, v, a) == pytest.approx((0.5759956, 0.3385142, -0.6624611), abs=1e-6)
+    out, ax = fade(lim, dt, p, v, a)
+    assert ax.braked > 0
     check_fade(lim, dt, out)
