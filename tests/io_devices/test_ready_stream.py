@@ -38,9 +38,10 @@ def hold_the_interpreter(seconds: float) -> float:
     regex, 2^n steps; ``re`` never releases the lock); how long it held it."""
     pat = re.compile(r"(a+)+$")
     t0 = time.perf_counter()
-    pat.match("a" * 16 + "b")
+    pat.match("a" * 20 + "b")  # ~1-10 ms: long enough to time (16 was too short to be sure)
     one = max(time.perf_counter() - t0, 1e-6)
-    n = 16 + max(0, round(math.log2(seconds / one)))
+    # rounded up: between ``seconds`` and twice that (rounded, a fast machine held 0.497 s)
+    n = 20 + max(0, math.ceil(math.log2(seconds / one)))
     t0 = time.perf_counter()
     pat.match("a" * n + "b")
     return time.perf_counter() - t0
