@@ -108,6 +108,8 @@ bridge:                   # lrsim bridge: stream -> limited platform commands (d
   status: ""              # PUB status stream (state at 10 Hz and at every change) for a
                           # simulator on another host, e.g. tcp://*:5558 (CURVE as endpoint)
   rate_hz: 200.0          # the bridge's own fixed-rate loop
+  rt_priority: 20         # SCHED_FIFO priority of that loop (above the simulator's tick, 10:
+                          # at normal priority it stalled ~120 ms beside CPU hogs); 0: normal
   engage_messages: 10     # consecutive valid "run" messages before ENGAGING
   stale_ms: 100.0         # nothing valid for this long: the stream is stale -> FADING
   max_age_ms: 50.0        # reject messages older than this (stamp_ns: simulator and bridge

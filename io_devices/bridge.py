@@ -32,6 +32,7 @@ from io_devices.bridge_core import AXES, BridgeCore, CoreSettings, TickOut
 from io_devices.bridge_rescue import LastResortFade
 from io_devices.motion_protocol import Rejected, StreamValidator, endpoint_error
 from io_devices.platforms import DATAGRAM, make_platform
+from io_devices.ready_stream import ask_fifo
 from plant.errors import UsageError
 
 SERVER = "server"
@@ -179,6 +180,13 @@ class BridgeProcess:
             max_age_ns=int(b.max_age_ms * 1e6),
             seq_window=b.max_seq_gap,
         )
+        # real time before the ZMQ context exists: its I/O thread inherits the policy; given
+        # back at the teardown (a bridge run inside another program, a test, must not leave
+        # that program's thread real-time)
+        self._old_sched = (os.sched_getscheduler(0), os.sched_getparam(0)) if hasattr(
+            os, "sched_getscheduler") else None
+        self.priority = ask_fifo(b.rt_priority)
+        self._priority_refused = b.rt_priority > 0 and not self.priority.startswith("SCHED")
         self.ctx = zmq.Context()
         self._zmq = zmq
         self._status_at = -math.inf
@@ -290,6 +298,7 @@ class BridgeProcess:
             "control": self.bound.get("bridge.control", b.control),
             "status": self.bound.get("bridge.status", b.status),
             "platform": b.platform,
+            "priority": self.priority,
             "curve": self.curve,
             "limits": limits_dict(b),
             "monitor": dataclasses.asdict(b.monitor),
@@ -351,6 +360,9 @@ class BridgeProcess:
         dt = self.settings.dt
         if self._log:
             self._write(self.header())
+        if self._priority_refused:
+            self.say(f"warning: {self.priority}; the loop may tick late on a busy machine "
+                     "(bridge.rt_priority, --rt-priority 0 to ask for nothing)")
         self.say(
             f"listening on {self.bound.get('bridge.endpoint', self.b.endpoint)} (CURVE "
             f"{'on' if self.curve else 'off'}), control "
@@ -783,7 +795,8 @@ class BridgeProcess:
         in one line and the rest still closes, so the exit status stays the documented one."""
         parts = (("log", self._close_log), ("platform", self._close_platform),
                  ("authenticator", self._stop_auth), ("sockets",
-                                                      lambda: self.ctx.destroy(linger=0)))
+                                                      lambda: self.ctx.destroy(linger=0)),
+                 ("priority", self._restore_priority))
         for what, close in parts:
             if not quiet:
                 close()
@@ -801,6 +814,11 @@ class BridgeProcess:
     def _close_platform(self) -> None:
         if self.platform is not None:
             self.platform.close()
+
+    def _restore_priority(self) -> None:
+        if self._old_sched is not None and self.priority.startswith("SCHED"):
+            old, self._old_sched = self._old_sched, None
+            os.sched_setscheduler(0, old[0], old[1])
 
     def _stop_auth(self) -> None:
         if self.auth is not None:

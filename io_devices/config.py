@@ -110,6 +110,9 @@ class Bridge:
     # PUB status stream (10 Hz and at every change) for a simulator on another host; "" = none
     status: str = ""
     rate_hz: float = field(default=200.0, metadata=rng(10.0, 2000.0))
+    # SCHED_FIFO priority of the bridge's loop (above the simulator's tick: a person sits on
+    # the platform it commands); 0: normal priority
+    rt_priority: int = field(default=20, metadata=rng(0, 99))
     engage_messages: int = field(default=10, metadata=rng(1, 100000))
     stale_ms: float = field(default=100.0, metadata=rng(1.0, 10000.0))
     max_age_ms: float = field(default=50.0, metadata=rng(0.0, 10000.0))  # 0: no age check

@@ -35,7 +35,9 @@ import sys
 import time
 
 
-def _priority(priority: int) -> str:
+def ask_fifo(priority: int) -> str:
+    """SCHED_FIFO ``priority`` for this thread (and the threads it starts later: ZMQ's I/O
+    thread); what it got, in words ("SCHED_FIFO N", or "normal (...)" with the reason)."""
     if priority <= 0 or not hasattr(os, "sched_setscheduler"):
         return "normal (not asked)"
     try:
@@ -89,7 +91,7 @@ def main() -> int:
         if inp.eof and not first:
             return 0
     conf, pending = first[0], first[1:]
-    got = _priority(int(conf.get("priority") or 0))
+    got = ask_fifo(int(conf.get("priority") or 0))
     import msgpack  # after the priority: the ZMQ context's I/O thread must inherit it
     import zmq
 

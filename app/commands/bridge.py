@@ -27,6 +27,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--platform", choices=PLATFORMS.names(), help="back-end (bridge.platform)")
     p.add_argument("--udp", metavar="HOST:PORT", help="udp back-end target (bridge.udp_*)")
     p.add_argument("--rate", type=float, metavar="HZ", help="bridge loop rate (bridge.rate_hz)")
+    p.add_argument("--rt-priority", type=int, metavar="N",
+                   help="SCHED_FIFO priority of the loop, 0 = normal (bridge.rt_priority)")
     p.add_argument("--log", metavar="FILE", help="JSON Lines log: a header, then one line a tick")
     p.add_argument("--curve", metavar="DIR", help="CURVE server with the allow-list DIR/allowed/")
     p.add_argument(
@@ -90,6 +92,7 @@ def main(args: argparse.Namespace) -> int:
             "bridge.udp_host": host,
             "bridge.udp_port": port,
             "bridge.rate_hz": args.rate,
+            "bridge.rt_priority": args.rt_priority,
         },
     )
     from io_devices.bridge import BridgeProcess
