@@ -219,12 +219,26 @@ def check_run(run: FitRun) -> None:
     u = run.u[run.start:]
     if not np.any(u != 0.0):
         raise FitError(f"{run.name}: u is zero throughout the window: nothing to fit")
-    smax = float(run.plant[_SMAX])
-    at_stop = float(np.mean(np.abs(run.frames[run.start:, ch.STICK]) >= smax * (1 - 1e-9)))
+    at_stop = stop_share(run)
     if at_stop > MAX_AT_STOP:
         raise FitError(f"{run.name}: the stick is at its stop for {100 * at_stop:.0f} % of "
                        f"the window (more than {100 * MAX_AT_STOP:.0f} %): a linear pilot "
                        "model cannot be fitted to it")
+
+
+def stop_share(run: FitRun) -> float:
+    """The share of the window's ticks at which the stick sits at its stop (the plant
+    clamps it there: u no longer follows the linear model)."""
+    smax = float(run.plant[_SMAX])
+    return float(np.mean(np.abs(run.frames[run.start:, ch.STICK]) >= smax * (1 - 1e-9)))
+
+
+def stop_warning(name: str, share: float, ticks: int) -> str:
+    """The warning of a run whose stick touches its stop (any contact: one RFF run at
+    0.29 % of its window made the spread of tau_e_phi over ten seeds twice the errors)."""
+    return (f"{name}: the stick touches its stop for {100 * share:.2f} % of the window "
+            f"({ticks} ticks): the linear model does not hold there; its estimates and "
+            "standard errors are less certain than they look")
 
 
 def check_fixed(fixed: dict[str, float], dt: float | None = None) -> dict[str, float]:
@@ -596,6 +610,10 @@ class FitResult:
     cov: np.ndarray | None = field(default=None, repr=False)
     free: list[str] = field(default_factory=list)
     frequency: dict | None = None
+    #: run name -> share of its window with the stick at its stop (runs that touch it)
+    stop_contact: dict[str, float] = field(default_factory=dict)
+    #: what a reader must know before trusting the numbers (stop contact, bounds, ...)
+    warnings: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:
         d = {
@@ -608,7 +626,8 @@ class FitResult:
             "n_samples": self.n_samples, "delays_ticks": self.delays_ticks,
             "at_bounds": self.at_bounds, "hac_lags": self.hac_lags, "nfev": self.nfev,
             "evaluations": self.evaluations, "seconds": self.seconds,
-            "noise_model": self.noise_model,
+            "noise_model": self.noise_model, "stop_contact": self.stop_contact,
+            "warnings": self.warnings,
         }
         if not self.converged:  # the numbers of a failed fit, marked as such
             d["failed_estimate"] = {"params": self.params, "vaf": self.vaf}
@@ -895,6 +914,17 @@ def _result(prob: Problem, pt: _Point, seconds: float, nfev: int, evals: int,
         at_bounds.append("tau_e_y_s")
     if "tau_e_phi_s" not in prob.fixed and pt.n_ephi in (0, ep_max):
         at_bounds.append("tau_e_phi_s")
+    warnings = []
+    stop_contact = {}
+    for r in runs:
+        share = stop_share(r)
+        if share > 0.0:
+            stop_contact[r.name] = share
+            warnings.append(stop_warning(r.name, share, int(round(share * (r.n - r.start)))))
+    for k in at_bounds:
+        warnings.append(f"{k} = {params[k]:.4g} is at the bound of its search range: the criterion "
+                        "is lowest there, not at a minimum inside it (the value and its "
+                        "standard error are not an estimate)")
     # VAF of the model simulated from the measured inputs, and of the whole loop
     sim_prob = Problem(runs, "open", {})
     x_full = np.array([v[k] for k in CONTINUOUS])
@@ -908,7 +938,7 @@ def _result(prob: Problem, pt: _Point, seconds: float, nfev: int, evals: int,
         delays_ticks={"tau_e_y_s": pt.n_ey, "tau_e_phi_s": pt.n_ephi}, at_bounds=at_bounds,
         hac_lags=lags, nfev=nfev, evaluations=evals, seconds=seconds,
         noise_model={k: float(a) for k, a in zip(prob.noise, pt.x[prob.n_free:])},
-        cov=cov, free=list(prob.free),
+        cov=cov, free=list(prob.free), stop_contact=stop_contact, warnings=warnings,
     )
 
 
@@ -1123,5 +1153,5 @@ __all__ = [
     "BAND", "BOUNDS", "CONTINUOUS", "DEFAULT_METHOD", "FitError", "FitResult",
     "FitRun", "METHODS", "MIN_WINDOW_S", "NAMES", "Problem", "ScanResult", "arx_comparison",
     "bench_fit", "check_fixed", "check_run", "compare_methods", "fit", "hac_covariance",
-    "NOISE", "model_runs", "truth_of", "parameters_of", "scan_delays",
+    "NOISE", "model_runs", "truth_of", "parameters_of", "scan_delays", "stop_share",
 ]

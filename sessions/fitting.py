@@ -136,6 +136,36 @@ def _assemble(runs: list[FitRun], rows: list[tuple[dict | None, str | None]],
         out["pooled"] = dict(rows[-1][0] if len(runs) > 1 else out["runs"][0])
         out["pooled"]["file"] = None
         out["pooled"]["n_runs"] = len(runs)
+        if len(runs) > 1:
+            outside = outside_runs(out["pooled"], out["runs"])
+            out["pooled"]["outside_runs"] = sorted(outside)
+            out["pooled"]["warnings"] = list(out["pooled"].get("warnings") or []) + \
+                list(outside.values())
+    return out
+
+
+def outside_runs(pooled: Mapping, runs: Sequence[Mapping]) -> dict[str, str]:
+    """A warning for each parameter whose pooled estimate lies outside the range of its
+    converged runs' own estimates (a pool of runs that agree should land among them; one
+    outside, as S01's K_t_phi 0.58 against runs -0.12..0.17, marks a ridge the pool
+    resolved differently from every run, or a local minimum). Fixed parameters and
+    fewer than two converged runs: nothing to compare."""
+    if not pooled.get("converged") or not pooled.get("params"):
+        return {}
+    own = [r["params"] for r in runs if r.get("converged") and r.get("params")]
+    if len(own) < 2:
+        return {}
+    out = {}
+    for k in NAMES:
+        if k in (pooled.get("fixed") or []):
+            continue
+        v = pooled["params"][k]
+        lo, hi = min(p[k] for p in own), max(p[k] for p in own)
+        if not lo - 1e-9 <= v <= hi + 1e-9:
+            out[k] = (f"pooled {k} = {v:.3f} lies outside its {len(own)} runs' own "
+                      f"estimates ({lo:.3f}..{hi:.3f}): a ridge the pool resolves "
+                      "differently from each run, or a local minimum; do not read it as "
+                      "their summary")
     return out
 
 
@@ -358,5 +388,6 @@ def feedforward_figure(subjects: Sequence[Mapping] | Mapping[str, Mapping], z: f
 
 __all__ = [
     "NEEDED", "WORKERS", "analysis_fits", "feedforward_figure", "fit_files", "fit_subject",
-    "fit_subjects", "load_fit_run", "parse_fix", "result_row", "subject_name",
+    "fit_subjects", "load_fit_run", "outside_runs", "parse_fix", "result_row",
+    "subject_name",
 ]

@@ -1169,11 +1169,28 @@ _STYLE = ("body{font-family:sans-serif;max-width:960px;margin:auto;padding:0 12p
           "line-height:1.4} img{max-width:100%} table{border-collapse:collapse;margin:8px 0;"
           "font-size:90%} th,td{border:1px solid #bbb;padding:3px 7px;text-align:right} "
           "th{background:#eee} td.l,th.l{text-align:left} .warn{color:#a00} "
-          "figure{margin:16px 0} p.small{font-size:88%;color:#333}")
+          "figure{margin:16px 0} p.small{font-size:88%;color:#333} "
+          # a wide table (the pilot-model fit's 13 columns) kept within the page: fixed
+          # columns that wrap anywhere, not a scrolled box whose last column is cut
+          "table.fit{table-layout:fixed;width:100%} "
+          "table.fit th,table.fit td{overflow-wrap:anywhere;padding:3px 4px}")
 
 
-def _table(head: list[str], rows: list[list[Any]]) -> str:
-    """An HTML table: numbers right-aligned, text left-aligned (by the first row's cells)."""
+class Flagged(str):
+    """A table cell's text marked as doubtful: drawn in the warning colour with ``why`` as
+    its tooltip (the page says it in words too)."""
+
+    why: str
+
+    def __new__(cls, text: str, why: str) -> Flagged:
+        obj = super().__new__(cls, text)
+        obj.why = why
+        return obj
+
+
+def _table(head: list[str], rows: list[list[Any]], cls: str | None = None) -> str:
+    """An HTML table: numbers right-aligned, text left-aligned (by the first row's cells);
+    ``Flagged`` cells in the warning colour; ``cls``: the table's class."""
     def numeric(v: Any) -> bool:
         return isinstance(v, (int, float)) or bool(re.fullmatch(r"-?[\d.]+( \(.*\))?|\d+/\d+|-",
                                                                 str(v)))
@@ -1181,10 +1198,14 @@ def _table(head: list[str], rows: list[list[Any]]) -> str:
     right = [bool(rows) and all(numeric(r[i]) for r in rows) for i in range(len(head))]
 
     def cell(tag: str, i: int, v: Any) -> str:
-        cls = "" if right[i] else ' class="l"'
+        names = ([] if right[i] else ["l"]) + (["warn"] if isinstance(v, Flagged) else [])
+        cls = f' class="{" ".join(names)}"' if names else ""
+        if isinstance(v, Flagged):
+            cls += f' title="{html.escape(v.why)}"'
         return f"<{tag}{cls}>{html.escape(str(v))}</{tag}>"
 
-    out = ["<table><tr>" + "".join(cell("th", i, h) for i, h in enumerate(head)) + "</tr>"]
+    tag = f'<table class="{cls}">' if cls else "<table>"
+    out = [tag + "<tr>" + "".join(cell("th", i, h) for i, h in enumerate(head)) + "</tr>"]
     for r in rows:
         out.append("<tr>" + "".join(cell("td", i, v) for i, v in enumerate(r)) + "</tr>")
     return "".join(out) + "</table>"
@@ -1368,12 +1389,25 @@ def _pilot_fit_rows(subs: dict) -> list[dict]:
                          "method": r.get("method"), "converged": ok,
                          "message": r.get("message"), "vaf_pct": r.get("vaf") if ok else None,
                          "params": (r.get("params") or {}) if ok else {},
-                         "stderr": (r.get("stderr") or {}) if ok else {}})
+                         "stderr": (r.get("stderr") or {}) if ok else {},
+                         "warnings": list(r.get("warnings") or []),
+                         "flags": _flags(r) if ok else {}})
         for sk in f.get("skipped", []):
             rows.append({"subject": sid, "fit": sk["file"], "n_runs": 1, "method": None,
                          "converged": False, "message": f"skipped: {sk['reason']}",
-                         "vaf_pct": None, "params": {}, "stderr": {}})
+                         "vaf_pct": None, "params": {}, "stderr": {}, "warnings": [],
+                         "flags": {}})
     return rows
+
+
+def _flags(r: dict) -> dict[str, str]:
+    """The parameters of a fit row to mark in the table, with why: at a bound of the
+    search, or (a pool) outside its runs' own estimates."""
+    out = {k: "at the bound of its search range: not an estimate"
+           for k in r.get("at_bounds") or []}
+    for k in r.get("outside_runs") or []:
+        out[k] = (out[k] + "; " if k in out else "") + "outside its runs' own estimates"
+    return out
 
 
 def _pilot_fit_csv(res: dict, d: Path) -> dict[str, Path]:
@@ -1384,13 +1418,15 @@ def _pilot_fit_csv(res: dict, d: Path) -> dict[str, Path]:
     with p.open("w", newline="") as fh:
         wr = csv.writer(fh)
         wr.writerow(["condition", "subject", "fit", "n_runs", "method", "converged", "message",
-                     "vaf_pct", *[c for k in FIT_COLUMNS for c in (k, f"{k}_stderr")]])
+                     "vaf_pct", *[c for k in FIT_COLUMNS for c in (k, f"{k}_stderr")],
+                     "warnings"])
         for c in pf.get("conditions", []):
             for row in _pilot_fit_rows(c.get("subjects") or {}):
                 wr.writerow([c.get("condition"), row["subject"], row["fit"], row["n_runs"],
                              row["method"], row["converged"], row["message"], row["vaf_pct"],
                              *[x for k in FIT_COLUMNS
-                               for x in (row["params"].get(k), row["stderr"].get(k))]])
+                               for x in (row["params"].get(k), row["stderr"].get(k))],
+                             " | ".join(row["warnings"])])
     return {"pilot_fit_csv": p}
 
 
@@ -1415,15 +1451,27 @@ def _pilot_fit_html(res: dict, cond: str | None, key: str, figs: dict) -> list[s
             rows.append([r["subject"], str(n_fit), r["method"] or "-",
                          f"did not converge: {r['message']}", *["-"] * len(FIT_COLUMNS)])
             continue
+        cells = [_pm(r["params"].get(k), r["stderr"].get(k)) for k in FIT_COLUMNS]
+        cells = [Flagged(c, f"{k}: {r['flags'][k]}") if k in r["flags"] else c
+                 for k, c in zip(FIT_COLUMNS, cells)]
         rows.append([r["subject"], str(n_fit), r["method"], _num(r["vaf_pct"], ".1f"),
-                     *[_pm(r["params"].get(k), r["stderr"].get(k)) for k in FIT_COLUMNS]])
+                     *cells])
     for sid, f in subs.items():
         if not f.get("runs"):
             why = "; ".join(s["reason"] for s in f.get("skipped", [])) or "no measurement runs"
             rows.append([sid, "0", "-", f"not fitted: {why}", *["-"] * len(FIT_COLUMNS)])
-    parts.append("<div style='overflow-x:auto' id='pilot_fit_table'>"
-                 + _table(["subject", "runs", "method", "VAF %", *FIT_COLUMNS], rows)
+    parts.append("<div id='pilot_fit_table'>"
+                 + _table(["subject", "runs", "method", "VAF %", *FIT_COLUMNS], rows, "fit")
                  + "</div>")
+    warned = [(r["subject"], r["fit"], w) for r in _pilot_fit_rows(subs)
+              for w in r["warnings"]]
+    if warned:
+        parts.append(f"<p class='warn'>{len(warned)} warning(s) on these fits (the flagged "
+                     "cells above in this colour); read the numbers with them:</p><ul "
+                     "class='warn small'>" + "".join(
+                         f"<li>{html.escape(sid)}"
+                         + (": " if w.startswith(which) else f", {html.escape(which)}: ")
+                         + f"{html.escape(w)}</li>" for sid, which, w in warned) + "</ul>")
     skipped = [s for f in subs.values() for s in f.get("skipped", [])]
     if skipped:
         parts.append(f"<p class='warn'>{len(skipped)} measurement run(s) could not be fitted: "

@@ -51,6 +51,7 @@ def _print_row(label: str, row: dict) -> None:
 
     if not row["converged"]:
         print(f"{label}: DID NOT CONVERGE ({row['message']}); no estimate")
+        _print_warnings(row)
         return
     p, se = row["params"], row["stderr"]
     print(f"{label}: VAF {row['vaf']:.1f} % (whole loop simulated: "
@@ -67,6 +68,12 @@ def _print_row(label: str, row: dict) -> None:
               f"rad/s: {fr['mismatch_db']:.1f} dB / {fr['mismatch_deg']:.1f} deg")
     elif "error" in fr:
         print(f"    {fr['error']}")
+    _print_warnings(row)
+
+
+def _print_warnings(row: dict) -> None:
+    for w in row.get("warnings") or []:
+        print(f"    WARNING: {w}")
 
 
 def main(args: argparse.Namespace) -> int:

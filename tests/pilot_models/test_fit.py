@@ -305,3 +305,34 @@ def test_delay_errors_come_from_the_profile_over_the_whole_delay_grid(cfg):
     assert sd_tau > 3 * run.dt  # the valley is wide: several ticks
     assert res.stderr["tau_e_y_s"] == pytest.approx(sd_tau, rel=0.3)
     assert res.stderr["K_t_phi"] >= 0.9 * sd_ktp
+
+
+def test_a_run_touching_its_stop_is_fitted_with_a_warning(cfg):
+    """RFF seed 5 (60 s with remnant, the samples of ``lrsim headless --pilot RFF --seed
+    5``): its stick touches the stop for 0.29 % of the window, too little to refuse, enough
+    to double the spread of its estimates over seeds: the fit says so, with the share."""
+    run = F.model_runs(cfg, "RFF", [5])[0]
+    share = F.stop_share(run)
+    smax = cfg.stick.max_deflection_rad
+    ticks = int(np.sum(np.abs(run.frames[run.start:, ch.STICK]) >= smax * (1 - 1e-9)))
+    assert 0 < ticks and share == pytest.approx(ticks / (run.n - run.start))
+    assert share < F.MAX_AT_STOP
+    res = F.fit(run)
+    assert res.converged
+    assert res.stop_contact == {run.name: share}
+    assert any(f"touches its stop for {100 * share:.2f} %" in w and f"({ticks} ticks)" in w
+               for w in res.warnings), res.warnings
+    assert res.to_dict()["warnings"] == res.warnings
+    clean = F.model_runs(cfg, "RFF", [0], duration_s=20.0)[0]
+    assert F.stop_share(clean) == 0.0
+
+
+def test_a_parameter_at_its_bound_is_warned(cfg, monkeypatch):
+    """omega_nms's upper bound below the truth (12 rad/s): the fit ends at the bound, and
+    the result says it is the bound, not an estimate."""
+    monkeypatch.setitem(F.BOUNDS, "omega_nms", (1.0, 9.0))
+    run = F.FitRun.from_frames(simulate(cfg, "LFF", remnant=False, duration_s=20.0), cfg)
+    res = F.fit(run)
+    assert res.params["omega_nms"] == pytest.approx(9.0)
+    assert "omega_nms" in res.at_bounds
+    assert any(w.startswith("omega_nms = 9 is at the bound") for w in res.warnings)

@@ -201,3 +201,53 @@ def test_fit_subject_leaves_out_the_runs_analyze_leaves_out(tmp_path, cfg):
     assert [r["file"].rsplit("/", 1)[-1] for r in res["runs"]] == [
         "sub-S01_ses-01_run-002.lrrun"]
     assert res["pooled"]["n_runs"] == 1
+
+
+def test_lrsim_fit_warns_on_any_stop_contact(tmp_path, cfg, capsys, monkeypatch):
+    """A run whose stick touches its stop for 5 ticks of its 1500 (0.33 %): fitted, and the
+    text and JSON say so with the share (the frames of a real recording, 5 ticks of stick
+    and u overwritten as a subject hitting the stop would give them)."""
+    p = tmp_path / "touch.lrrun"
+    record_model_run(cfg, p, duration_s=20.0, model="RLFF")
+    real = SF.load_fit_run
+
+    def touching(path):
+        r = real(path)
+        r.frames[900:905, ch.STICK] = cfg.stick.max_deflection_rad
+        r.frames[900:905, ch.U] = cfg.stick.max_deflection_rad * cfg.stick.gain
+        return r
+
+    monkeypatch.setattr(SF, "load_fit_run", touching)
+    assert main(["fit", str(p)]) == 0
+    out = capsys.readouterr().out
+    assert f"WARNING: {p}: the stick touches its stop for 0.33 % of the window (5 ticks)" \
+        in out
+    assert main(["fit", str(p), "--json"]) == 0
+    row = json.loads(capsys.readouterr().out.strip().splitlines()[-1])["runs"][0]
+    assert row["stop_contact"] == {str(p): pytest.approx(5 / 1500)}
+    assert any("touches its stop" in w for w in row["warnings"])
+
+
+def _row(params, converged=True, fixed=()):
+    return {"converged": converged, "params": params, "fixed": list(fixed), "warnings": []}
+
+
+def test_a_pooled_estimate_outside_its_runs_is_flagged():
+    """S01 of a study: pooled K_t_phi 0.58 against runs -0.12..0.17: flagged with the
+    numbers; inside the range, fixed, or a failed run: not."""
+    base = {k: 1.0 for k in F.NAMES}
+    runs = [_row({**base, "K_t_phi": v}) for v in (-0.12, 0.05, 0.17)]
+    pooled = _row({**base, "K_t_phi": 0.58})
+    out = SF.outside_runs(pooled, runs)
+    assert list(out) == ["K_t_phi"]
+    assert "pooled K_t_phi = 0.580 lies outside its 3 runs' own estimates (-0.120..0.170)" \
+        in out["K_t_phi"]
+    assert SF.outside_runs(_row({**base, "K_t_phi": 0.1}), runs) == {}
+    assert SF.outside_runs(_row({**base, "K_t_phi": 0.58}, fixed=["K_t_phi"]), runs) == {}
+    assert SF.outside_runs(pooled, runs[:1] + [_row(None, converged=False)]) == {}
+    # _assemble puts it on the pooled row, beside the fit's own warnings
+    pooled["warnings"] = ["omega_nms = 100 is at the bound"]
+    res = SF._assemble([None, None, None], [(r, None) for r in runs] + [(pooled, None)],
+                       "pem", {}, pooled=True)
+    assert res["pooled"]["outside_runs"] == ["K_t_phi"]
+    assert res["pooled"]["warnings"] == ["omega_nms = 100 is at the bound", out["K_t_phi"]]
