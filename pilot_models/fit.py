@@ -43,6 +43,14 @@ pair of whole ticks (a pattern search over the eight neighbours, each pair's con
 parameters refitted from the best so far), then profiles the criterion through it
 (``delay_profile``) and moves to a lower pair on the profile if there is one.
 
+The stop. Where the recorded stick sits at its stop, the plant clamped u: all that is
+known there is that the wanted u went past it. Those ticks are left out of the criterion
+and of the delay scan; for ``pem`` also the ticks after each that the whitening filter
+carries the left-out residual into (``settle_ticks``: it is the remnant's size, ~250 times
+the innovation's). Fitted through them, RFF seed 5 (0.29 % of its window at the stop)
+ended at omega_nms = 100 (the bound) with K_t_phi 1.99; without them, 11.2 and 0.74.
+Any contact is reported (``stop_warning``).
+
 Uncertainty. The residual is not white for ``open`` and ``closed`` (and ``pem``'s only
 approximately), so standard errors are a HAC (Newey-West, Bartlett kernel) sandwich,
 (J'J)^-1 (sum of the scores' autocovariances) (J'J)^-1, with the bandwidth of Andrews'
@@ -124,6 +132,9 @@ PROFILE_NFEV = 4
 PROFILE_EPHI = 6
 #: The start's feedforward gains (``FitRun.from_frames``).
 START_FEEDFORWARD = 0.5
+#: ``settle_ticks``: the whitening filter's impulse response, relative to its peak, below
+#: which a residual left out at the stop no longer reaches the kept ticks.
+SETTLE_LEVEL = 1e-6
 #: A window shorter than this is refused.
 MIN_WINDOW_S = 10.0
 #: A run whose stick sits at its stop for more than this share of the window is refused.
@@ -233,12 +244,44 @@ def stop_share(run: FitRun) -> float:
     return float(np.mean(np.abs(run.frames[run.start:, ch.STICK]) >= smax * (1 - 1e-9)))
 
 
-def stop_warning(name: str, share: float, ticks: int) -> str:
-    """The warning of a run whose stick touches its stop (any contact: one RFF run at
-    0.29 % of its window made the spread of tau_e_phi over ten seeds twice the errors)."""
+def stop_ticks(run: FitRun) -> np.ndarray:
+    """The ticks of the whole record at which the recorded stick sits at its stop."""
+    smax = float(run.plant[_SMAX])
+    return np.abs(run.frames[:, ch.STICK]) >= smax * (1 - 1e-9)
+
+
+def settle_ticks(run: FitRun) -> int:
+    """How long pem's whitening filter (at the run's start values of the noise model)
+    carries a residual on: the ticks until its impulse response is below SETTLE_LEVEL of
+    its peak. A residual left out at the stop is the remnant's size, some 250 times the
+    whitened residual's: what the filter carries of it must be that much smaller before
+    the ticks after it count again."""
+    num, den = fk.remnant_whitener(run.defaults["omega_n"], run.defaults["zeta_n"], run.dt)
+    n = int(round(5.0 / run.dt))
+    h = np.abs(fk.arma_filter(num, den, np.r_[1.0, np.zeros(n - 1)]))
+    below = np.flatnonzero(h >= SETTLE_LEVEL * h.max())
+    return int(below[-1]) if below.size else 0
+
+
+def _dilate(mask: np.ndarray, after: int) -> np.ndarray:
+    """``mask`` with the ``after`` ticks following each True set too."""
+    if after <= 0:
+        return mask.copy()
+    idx = np.flatnonzero(mask)
+    out = mask.copy()
+    for k in idx:
+        out[k: k + after + 1] = True
+    return out
+
+
+def stop_warning(name: str, share: float, ticks: int, left_out: int) -> str:
+    """The warning of a run whose stick touches its stop (any contact: before those ticks
+    were left out, one RFF run at 0.29 % of its window fitted omega_nms = 100 and K_t_phi
+    1.99, twice the spread over ten seeds)."""
     return (f"{name}: the stick touches its stop for {100 * share:.2f} % of the window "
-            f"({ticks} ticks): the linear model does not hold there; its estimates and "
-            "standard errors are less certain than they look")
+            f"({ticks} ticks): the plant clamps u there, so the fit leaves out those ticks "
+            f"and what the noise model carries of them ({left_out} ticks in all); a pilot "
+            "at the stop is not the linear model")
 
 
 def check_fixed(fixed: dict[str, float], dt: float | None = None) -> dict[str, float]:
@@ -301,7 +344,21 @@ class Problem:
         self.ub = np.array([BOUNDS[k][1] for k in self.free]
                            + [NOISE_BOUNDS[k][1] for k in self.noise])
         self.u = [r.u for r in self.runs]
-        self.sizes = [r.n - r.start for r in self.runs]
+        # the ticks the recorded stick sits at its stop: their residuals (and, whitened,
+        # what the filter carries of them, ``settle_ticks``) are left out of the criterion
+        self._clamped: list[np.ndarray | None] = []
+        self._keep: list[np.ndarray | None] = []
+        for r in self.runs:
+            c = stop_ticks(r)
+            if not c.any():
+                self._clamped.append(None)
+                self._keep.append(None)
+                continue
+            settle = settle_ticks(r) if method == "pem" else 0
+            self._clamped.append(c)
+            self._keep.append(~_dilate(c, settle)[r.start:])
+        self.sizes = [r.n - r.start if k is None else int(k.sum())
+                      for r, k in zip(self.runs, self._keep)]
         self.n_eval = 0
         self._filters: dict[tuple[float, float], tuple[np.ndarray, np.ndarray]] = {}
         self._groups: dict[tuple[bytes, int], list[int]] = {}
@@ -376,10 +433,20 @@ class Problem:
     def _xn(self, x: np.ndarray) -> np.ndarray:
         return self.noise_held if self.noise_held is not None else np.asarray(x[self.n_free:])
 
+    def _post(self, i: int, xn: np.ndarray, e: np.ndarray) -> np.ndarray:
+        """Run i's part of the residual vector from its raw residual ``e`` (whole record):
+        zero at the ticks its stick is at the stop, whitened, the window's kept ticks."""
+        c = self._clamped[i]
+        if c is not None:
+            e = np.where(c, 0.0, e)
+        w = self._whiten(xn, e)[self.runs[i].start:]
+        k = self._keep[i]
+        return w if k is None else w[k]
+
     def residuals(self, x: np.ndarray, n_ey: int, n_ephi: int) -> np.ndarray:
         xn = self._xn(x)
-        return np.concatenate([self._whiten(xn, e)[r.start:]
-                               for e, r in zip(self.raw(x, n_ey, n_ephi), self.runs)])
+        return np.concatenate([self._post(i, xn, e)
+                               for i, e in enumerate(self.raw(x, n_ey, n_ephi))])
 
     def jacobian(self, x: np.ndarray, n_ey: int, n_ephi: int) -> np.ndarray:
         """Forward differences: one simulation per model parameter; the noise model's
@@ -396,12 +463,12 @@ class Problem:
             col = []
             if j < self.n_free:
                 sims = self.simulate(xp, n_ey, n_ephi)
-                for e0, uh, u, r in zip(base, sims, self.u, self.runs):
-                    col.append(self._whiten(xn, (u - uh - e0) / step)[r.start:])
+                for i, (e0, uh, u) in enumerate(zip(base, sims, self.u)):
+                    col.append(self._post(i, xn, (u - uh - e0) / step))
             else:
                 xnp = np.asarray(xp[self.n_free:])
-                for e0, r in zip(base, self.runs):
-                    col.append(((self._whiten(xnp, e0) - self._whiten(xn, e0)) / step)[r.start:])
+                for i, e0 in enumerate(base):
+                    col.append((self._post(i, xnp, e0) - self._post(i, xn, e0)) / step)
             jac[:, j] = np.concatenate(col)
         return jac
 
@@ -529,7 +596,12 @@ def scan_delays(runs: Sequence[FitRun], values: dict[str, float], ey_range: Sequ
     for r in runs:
         sig = fk.arma_filter_rows(b, a, np.ascontiguousarray(_base_signals(r.frames)))
         sig = fk.arma_filter_rows(wn, wd, sig)
-        prep.append((sig, fk.arma_filter(wn, wd, np.ascontiguousarray(r.u)), r.start))
+        # the ticks at the stop and what the whitening carries of them left out, as the
+        # fit's criterion leaves them out (``Problem``)
+        stop = stop_ticks(r)
+        w = (~_dilate(stop, settle_ticks(r))).astype(np.float64)
+        y = fk.arma_filter(wn, wd, np.ascontiguousarray(np.where(stop, 0.0, r.u)))
+        prep.append((sig, y, w, r.start))
     ey = np.asarray(list(ey_range), dtype=int)
     ep = np.asarray(list(ephi_range), dtype=int)
     rss = np.full((ey.size, ep.size), np.nan)
@@ -541,8 +613,9 @@ def scan_delays(runs: Sequence[FitRun], values: dict[str, float], ey_range: Sequ
         g = np.zeros((7, 7))
         h = np.zeros(7)
         yy = 0.0
-        for sig, y, k0 in prep:
-            yy += fk.scan_gram(sig, y, max(k0, ey[i] + ep[j]), int(ey[i]), int(ep[j]), g, h)
+        for sig, y, w, k0 in prep:
+            yy += fk.scan_gram(sig, y, w, max(k0, ey[i] + ep[j]), int(ey[i]), int(ep[j]),
+                               g, h)
         val = math.inf
         c = np.full(7, np.nan)
         scale = np.sqrt(np.diag(g))
@@ -916,11 +989,12 @@ def _result(prob: Problem, pt: _Point, seconds: float, nfev: int, evals: int,
         at_bounds.append("tau_e_phi_s")
     warnings = []
     stop_contact = {}
-    for r in runs:
+    for r, size in zip(runs, prob.sizes):
         share = stop_share(r)
         if share > 0.0:
             stop_contact[r.name] = share
-            warnings.append(stop_warning(r.name, share, int(round(share * (r.n - r.start)))))
+            warnings.append(stop_warning(r.name, share, int(round(share * (r.n - r.start))),
+                                         r.n - r.start - size))
     for k in at_bounds:
         warnings.append(f"{k} = {params[k]:.4g} is at the bound of its search range: the criterion "
                         "is lowest there, not at a minimum inside it (the value and its "

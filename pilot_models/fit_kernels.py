@@ -224,11 +224,12 @@ SCAN_SHIFT = np.array([0, 1, 1, 2, 2, 3, 3])
 
 
 @njit
-def scan_gram(sig: np.ndarray, y: np.ndarray, k0: int, n_ey: int, n_ephi: int,
-              gram: np.ndarray, rhs: np.ndarray) -> float:
+def scan_gram(sig: np.ndarray, y: np.ndarray, w: np.ndarray, k0: int, n_ey: int,
+              n_ephi: int, gram: np.ndarray, rhs: np.ndarray) -> float:
     """Adds one run's normal equations of the linear form at delays (n_ey, n_ephi) into
-    ``gram`` (7 x 7) and ``rhs`` (7); returns the run's sum y^2 over rows k0..n-1.
-    ``sig`` (6, n): the base signals, already filtered like y (H_nms and the noise model)."""
+    ``gram`` (7 x 7) and ``rhs`` (7); returns the run's sum w y^2 over rows k0..n-1.
+    ``sig`` (6, n): the base signals, already filtered like y (H_nms and the noise model);
+    ``w`` (n): each row's weight (0: left out, as the fit leaves out ticks at the stop)."""
     n = y.shape[0]
     sh = np.empty(4, dtype=np.int64)
     sh[0] = 0
@@ -238,20 +239,20 @@ def scan_gram(sig: np.ndarray, y: np.ndarray, k0: int, n_ey: int, n_ephi: int,
     m = SCAN_SIGNAL.shape[0]
     yy = 0.0
     for k in range(k0, n):
-        yy += y[k] * y[k]
+        yy += w[k] * y[k] * y[k]
     for i in range(m):
         si = SCAN_SIGNAL[i]
         di = sh[SCAN_SHIFT[i]]
         acc = 0.0
         for k in range(k0, n):
-            acc += sig[si, k - di] * y[k]
+            acc += w[k] * sig[si, k - di] * y[k]
         rhs[i] += acc
         for j in range(i, m):
             sj = SCAN_SIGNAL[j]
             dj = sh[SCAN_SHIFT[j]]
             acc = 0.0
             for k in range(k0, n):
-                acc += sig[si, k - di] * sig[sj, k - dj]
+                acc += w[k] * sig[si, k - di] * sig[sj, k - dj]
             gram[i, j] += acc
             if j != i:
                 gram[j, i] += acc

@@ -336,3 +336,33 @@ def test_a_parameter_at_its_bound_is_warned(cfg, monkeypatch):
     assert res.params["omega_nms"] == pytest.approx(9.0)
     assert "omega_nms" in res.at_bounds
     assert any(w.startswith("omega_nms = 9 is at the bound") for w in res.warnings)
+
+
+def test_the_ticks_at_the_stop_are_left_out_of_the_criterion(cfg):
+    """RFF seed 5 touches its stop for 16 ticks: pem's residual leaves out those and the
+    whitening filter's settling ticks after each (``settle_ticks``), the delay scan too.
+    Fitted through them the run ended at omega_nms = 100 (the bound) and K_t_phi 1.99;
+    without them it lands near Table 1's RFF set."""
+    run = F.model_runs(cfg, "RFF", [5])[0]
+    stop = F.stop_ticks(run)
+    settle = F.settle_ticks(run)
+    assert stop.sum() == 16 and 5 <= settle <= 30
+    prob = F.Problem([run], "pem", {})
+    left_out = F._dilate(stop, settle)[run.start:]
+    assert prob.sizes == [run.n - run.start - int(left_out.sum())]
+    x = prob.start_vector({**run.defaults, **F.truth_of(cfg, "RFF")})
+    # the residual is the kept ticks of the whitened raw residual zeroed at the stop
+    from pilot_models import fit_kernels as fk
+
+    raw = np.where(stop, 0.0, prob.raw(x, 10, 25)[0])
+    num, den = fk.remnant_whitener(run.defaults["omega_n"], run.defaults["zeta_n"], run.dt)
+    want = fk.arma_filter(num, den, raw)[run.start:][~left_out]
+    np.testing.assert_allclose(prob.residuals(x, 10, 25), want, rtol=0, atol=1e-15)
+    # at the truth, no whitened residual after the stop stands out of the white rest
+    e = prob.residuals(x, 10, 25)
+    assert np.max(np.abs(e)) < 6 * e.std()
+    res = F.fit(run)
+    assert res.converged and "omega_nms" not in res.at_bounds
+    assert res.params["omega_nms"] == pytest.approx(12.0, abs=2.0)
+    assert abs(res.params["K_t_phi"] - 1.0) < 2 * res.stderr["K_t_phi"]
+    assert f"({int(left_out.sum())} ticks in all)" in " ".join(res.warnings)
