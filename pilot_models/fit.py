@@ -65,6 +65,15 @@ the criterion is nearly flat along tau_e_y and K_t_phi trades against it: the la
 error reaches u through K_e_y (T_e_y s + 1) (K_t_phi s + K_e_phi e^(-s tau_e_phi))
 e^(-s tau_e_y), whose first-order term T_e_y + K_t_phi / K_e_phi - tau_e_phi - tau_e_y
 does not tell them apart; only f_t''' (through K_t_y) excites K_t_phi on its own.
+The result's ``ridge`` (``delay_ridge``) reports that valley per delay: the pairs within
+RIDGE_LOGLIK log-likelihood units of the best, each parameter's range over them, its
+correlation with the delay and the share of its variance the delay's choice makes; where
+that share is most of a feedforward gain's variance, a warning says the data do not
+separate the two (FB seeds 0-4 pooled: K_t_phi 0.003..0.292 over tau_e_phi 0.25..0.29 s,
+64 % of its variance). The estimator itself is the likelihood's: the remnant enters at
+the stick through Eq. 20's filter, which pem's noise model represents exactly, so a
+reweighting of frequencies can only lose efficiency; what the data do not hold, no
+weighting recovers.
 
 VAF (Eq. 22) is that of the fitted model *simulated* from the measured inputs, as for ARX:
 u_hat of the pilot fed the measured e_y, phi, f_t (no noise model); ``vaf_closed_loop`` is
@@ -687,6 +696,8 @@ class FitResult:
     stop_contact: dict[str, float] = field(default_factory=dict)
     #: what a reader must know before trusting the numbers (stop contact, bounds, ...)
     warnings: list[str] = field(default_factory=list)
+    #: the criterion's valley along each delay (``delay_ridge``)
+    ridge: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         d = {
@@ -700,7 +711,7 @@ class FitResult:
             "at_bounds": self.at_bounds, "hac_lags": self.hac_lags, "nfev": self.nfev,
             "evaluations": self.evaluations, "seconds": self.seconds,
             "noise_model": self.noise_model, "stop_contact": self.stop_contact,
-            "warnings": self.warnings,
+            "warnings": self.warnings, "ridge": self.ridge,
         }
         if not self.converged:  # the numbers of a failed fit, marked as such
             d["failed_estimate"] = {"params": self.params, "vaf": self.vaf}
@@ -941,6 +952,85 @@ def delay_spread(lines: Sequence[Sequence[_Point]], n: int, n_free: int, dt: flo
     return var, sd.get(0), sd.get(1)
 
 
+#: ``delay_ridge``: the pairs of a profile line within this many log-likelihood units of
+#: its best (2: about a 95 % interval of one parameter) bound the valley it reports.
+RIDGE_LOGLIK = 2.0
+#: ``delay_ridge`` warns for a parameter when its delay share of the variance exceeds
+#: this fraction of the whole: its value is then mostly where the valley is lowest.
+RIDGE_SHARE = 0.5
+
+
+def delay_ridge(lines: Sequence[Sequence[_Point]], n: int, free: Sequence[str], dt: float,
+                sandwich_var: np.ndarray) -> dict:
+    """What the criterion's valley along each delay (the profile lines of
+    ``delay_profile``) does to the continuous parameters: per delay, the interval of its
+    pairs within RIDGE_LOGLIK log-likelihood units of the line's best, each parameter's
+    range over those pairs, the likelihood-weighted correlation of each parameter with
+    the delay along the line, and each parameter's share of its variance that the delay's
+    choice contributes (against ``sandwich_var``, the variance at fixed delays)."""
+    out: dict = {}
+    for line in lines:
+        pts = [p for p in line if math.isfinite(p.cost) and p.cost > 0]
+        if len(pts) < 3:
+            continue
+        ny = np.array([p.n_ey for p in pts]) * dt
+        nphi = np.array([p.n_ephi for p in pts]) * dt
+        key = "tau_e_y_s" if np.ptp(ny) > 0 else "tau_e_phi_s"
+        d = ny if key == "tau_e_y_s" else nphi
+        ll = 0.5 * n * (np.log([p.cost for p in pts]) - math.log(min(p.cost for p in pts)))
+        edges = np.concatenate([[d[0]], (d[1:] + d[:-1]) / 2, [d[-1]]])
+        w = np.maximum(np.diff(edges), 0.5 * dt) * np.exp(-ll)
+        w /= w.sum()
+        x = np.array([p.x[: len(free)] for p in pts])
+        near = ll <= RIDGE_LOGLIK
+        dm = d - w @ d
+        xm = x - w @ x
+        var_d = float(w @ dm**2)
+        var_x = w @ xm**2
+        cov = w @ (xm * dm[:, None])
+        corr = np.where((var_x > 0) & (var_d > 0), cov / np.sqrt(np.maximum(var_x * var_d,
+                                                                             1e-300)), 0.0)
+        share = var_x / np.maximum(var_x + sandwich_var, 1e-300)
+        out[key] = {
+            "interval_s": [float(d[near].min()), float(d[near].max())],
+            "range": {k: [float(x[near, i].min()), float(x[near, i].max())]
+                      for i, k in enumerate(free)},
+            "correlation": {k: float(c) for k, c in zip(free, corr)},
+            "delay_share": {k: float(v) for k, v in zip(free, share)},
+        }
+    return out
+
+
+#: The parameters ``ridge_warnings`` speaks for: the paper's question (every parameter's
+#: ridge numbers are in the result's ``ridge``).
+RIDGE_WARN = ("K_t_y", "K_t_phi")
+
+
+def ridge_warnings(ridge: dict) -> list[str]:
+    """A warning for each feedforward gain whose uncertainty is mostly the choice of a
+    delay along a flat valley of the criterion (``delay_ridge``), with the numbers: the
+    data do not separate the gain from that delay."""
+    out = []
+    for k in RIDGE_WARN:
+        parts = []
+        for delay, r in ridge.items():
+            share = r["delay_share"].get(k)
+            if share is None or share <= RIDGE_SHARE:
+                continue
+            lo_d, hi_d = r["interval_s"]
+            lo, hi = r["range"][k]
+            parts.append(f"over {delay} {lo_d:.2f}..{hi_d:.2f} s it runs {lo:.3f}..{hi:.3f} "
+                         f"(correlation {r['correlation'][k]:+.2f}; {100 * share:.0f} % of "
+                         "its variance)")
+        if parts:
+            out.append(f"{k} trades against the delays along a flat valley of the criterion "
+                       f"(pairs within {RIDGE_LOGLIK:g} log-likelihood units of the best): "
+                       + "; ".join(parts) + ": these data do not separate them, so its value "
+                       "is where the valley happens to be lowest; read it with its standard "
+                       "error")
+    return out
+
+
 def _result(prob: Problem, pt: _Point, seconds: float, nfev: int, evals: int,
             lines: Sequence[Sequence[_Point]] = ()) -> FitResult:
     runs = prob.runs
@@ -957,6 +1047,7 @@ def _result(prob: Problem, pt: _Point, seconds: float, nfev: int, evals: int,
     stderr: dict[str, float | None] = dict.fromkeys(NAMES)
     cov = None
     lags = 0
+    ridge: dict = {}
     if converged and pt.jac is not None:
         resid = prob.residuals(pt.x, pt.n_ey, pt.n_ephi)
         jac = np.asarray(pt.jac)
@@ -972,6 +1063,7 @@ def _result(prob: Problem, pt: _Point, seconds: float, nfev: int, evals: int,
         # the delays are chosen, not known: add the spread of the estimates along the
         # criterion's profile over the delay grid, weighted by likelihood (``delay_spread``)
         spread = delay_spread(lines, sum(prob.sizes), prob.n_free, r0.dt)
+        ridge = delay_ridge(lines, sum(prob.sizes), prob.free, r0.dt, se**2)
         if spread is not None:
             se = np.sqrt(se**2 + spread[0])
             for k, s in zip(("tau_e_y_s", "tau_e_phi_s"), spread[1:]):
@@ -999,6 +1091,7 @@ def _result(prob: Problem, pt: _Point, seconds: float, nfev: int, evals: int,
         warnings.append(f"{k} = {params[k]:.4g} is at the bound of its search range: the criterion "
                         "is lowest there, not at a minimum inside it (the value and its "
                         "standard error are not an estimate)")
+    warnings.extend(ridge_warnings(ridge))
     # VAF of the model simulated from the measured inputs, and of the whole loop
     sim_prob = Problem(runs, "open", {})
     x_full = np.array([v[k] for k in CONTINUOUS])
@@ -1013,6 +1106,7 @@ def _result(prob: Problem, pt: _Point, seconds: float, nfev: int, evals: int,
         hac_lags=lags, nfev=nfev, evaluations=evals, seconds=seconds,
         noise_model={k: float(a) for k, a in zip(prob.noise, pt.x[prob.n_free:])},
         cov=cov, free=list(prob.free), stop_contact=stop_contact, warnings=warnings,
+        ridge=ridge,
     )
 
 

@@ -140,3 +140,17 @@ def test_bench_lab_flies_real_runs_beside_hogs_it_stops(capsys):
     assert out["targets"]["load"]["period_err_p99_ms"] == 0.1 and set(out["met"]) == {
         "a", "a_normal", "c"}
     assert main(["bench", "lab", "--seconds", "0.5"]) == 2
+
+
+def test_bench_fit_times_lrsim_fit_in_fresh_processes():
+    """The start-up-included figure of ``lrsim bench fit``: real ``lrsim fit FILE`` processes
+    on a run ``lrsim headless --record`` wrote, the warm-up call not counted; the child's
+    CPU seconds beside the wall, the load beside both."""
+    from app.commands.bench_fit import _startup
+
+    st = _startup("FB", 1, 1)
+    assert len(st["walls_s"]) == 1 and st["wall_s"] == st["walls_s"][0]
+    # a fit of a 60 s run cannot take less than the interpreter's start-up and the fit's
+    # own work; its CPU is the child's (not this process's), within its wall on 2 cores
+    assert 0.3 < st["wall_s"] < 120 and 0.3 < st["cpu_s"] <= 2 * st["wall_s"] + 0.1
+    assert st["cores"] == os.cpu_count() and st["load_1min"] >= 0
