@@ -1,19 +1,24 @@
 """The must-show figures of issue 14 for ``lrsim fit`` (default method) on model data: per
 model, 60 s runs with remnant for seeds 0..S-1 (the samples of ``lrsim headless --pilot P
---seed S``), each run fitted, and seeds 0-4 pooled.
+--seed S``), each run fitted, and consecutive pools of seeds fitted pooled (seeds 0-4 first:
+the issue's reading; further pools show whether a pool's verdict is a draw).
 
-* pooled K_t_y, K_t_phi within +-0.1 of Table 1, tau_e_phi_s within 20 ms, K_e_phi 10 %;
+* pooled K_t_y, K_t_phi within +-0.1 of Table 1, tau_e_phi_s within 20 ms, K_e_phi 10 %,
+  per pool;
 * per parameter: the spread (std over seeds) of the per-run estimates against the median
-  reported per-run standard error (target: ratio within 1/2..2), and the pooled stderr
-  against spread/sqrt(5).
+  reported per-run standard error (target: ratio within 1/2..2), over the pool's seeds
+  (the issue's literal reading) and over all S seeds; runs whose stick touches its stop
+  are listed;
+* the machine's load before and after (2 shared cores: the seconds are not a benchmark).
 
-    python scripts/fit_targets.py [--seeds 10] [--models FB,RFF,LFF,RLFF] [--json]
+    python scripts/fit_targets.py [--seeds 10] [--pools 1] [--models FB,RFF,LFF,RLFF] [--json]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 
@@ -21,61 +26,87 @@ KEYS = ("K_t_y", "K_t_phi", "K_e_phi", "tau_e_phi_s", "K_e_y", "T_e_y_s", "tau_e
         "omega_nms", "zeta_nms")
 
 
-def main(argv: list[str] | None = None) -> int:
+def _ratio(est, ses) -> float:
     import numpy as np
 
+    ses = [s for s in ses if s is not None]
+    if len(est) < 2 or not ses:
+        return float("nan")
+    med = float(np.median(ses))
+    return float(np.std(est, ddof=1)) / med if med > 0 else float("nan")
+
+
+def main(argv: list[str] | None = None) -> int:
     from app.config import load_config
     from pilot_models.fit import DEFAULT_METHOD, model_runs, truth_of
     from sessions.fitting import fit_files
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=10)
-    p.add_argument("--pool", type=int, default=5, help="seeds 0..N-1 pooled (5)")
+    p.add_argument("--pool", type=int, default=5, help="seeds a pool (5)")
+    p.add_argument("--pools", type=int, default=1,
+                   help="consecutive pools fitted (1: seeds 0-4 only)")
     p.add_argument("--models", default="FB,RFF,LFF,RLFF")
     p.add_argument("--method", default=DEFAULT_METHOD)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--json", action="store_true")
     a = p.parse_args(argv)
+    if a.pools * a.pool > a.seeds:
+        p.error(f"--pools {a.pools} of {a.pool} seeds need --seeds {a.pools * a.pool}")
     cfg = load_config()
-    out: dict = {"method": a.method, "seeds": a.seeds, "pool": a.pool, "models": {}}
+    load0 = os.getloadavg()
+    print(f"load {load0[0]:.1f} {load0[1]:.1f} {load0[2]:.1f} on {os.cpu_count()} cores")
+    out: dict = {"method": a.method, "seeds": a.seeds, "pool": a.pool, "models": {},
+                 "load_before": load0}
     for model in a.models.split(","):
         t0 = time.perf_counter()
         runs = model_runs(cfg, model, range(a.seeds))
         truth = truth_of(cfg, model)
         res = fit_files(runs, a.method, workers=a.workers, pooled=False, na=4, nb=3)
-        pooled = fit_files(runs[: a.pool], a.method, workers=1, pooled=True)["pooled"]
-        ok = [r for r in res["runs"] if r["converged"]]
+        pools = [fit_files(runs[i * a.pool:(i + 1) * a.pool], a.method, workers=1,
+                           pooled=True)["pooled"] for i in range(a.pools)]
+        rows = res["runs"]
+        ok = [r for r in rows if r["converged"]]
+        stops = {i: r["stop_contact"] for i, r in enumerate(rows) if r.get("stop_contact")}
         row: dict = {"truth": truth, "converged": len(ok), "seconds": time.perf_counter() - t0,
-                     "pooled": {k: pooled["params"][k] if pooled["converged"] else None
-                                for k in KEYS},
-                     "pooled_stderr": pooled["stderr"] if pooled["converged"] else None,
+                     "pools": [{k: pl["params"][k] if pl["converged"] else None for k in KEYS}
+                               for pl in pools],
+                     "pools_stderr": [pl["stderr"] if pl["converged"] else None
+                                      for pl in pools],
+                     "pools_warnings": [pl.get("warnings") for pl in pools],
                      "per_run": {k: [r["params"][k] for r in ok] for k in KEYS},
                      "per_run_stderr": {k: [r["stderr"][k] for r in ok] for k in KEYS},
-                     "ratio": {}, "pooled_ratio": {}}
-        print(f"{model}: {len(ok)}/{a.seeds} converged, {row['seconds']:.0f} s")
+                     "stop_contact": stops, "ratio_pool": {}, "ratio_all": {}}
+        print(f"{model}: {len(ok)}/{a.seeds} converged, {row['seconds']:.0f} s; stick at "
+              f"its stop in seeds {sorted(stops) or 'none'}")
         for k in KEYS:
-            est = np.array(row["per_run"][k])
-            ses = [s for s in row["per_run_stderr"][k] if s is not None]
-            spread = float(est.std(ddof=1)) if len(est) > 1 else float("nan")
-            med = float(np.median(ses)) if ses else float("nan")
-            ratio = spread / med if med > 0 else float("nan")
-            pv = row["pooled"][k]
-            pse = (row["pooled_stderr"] or {}).get(k)
-            pratio = spread / np.sqrt(a.pool) / pse if pse else float("nan")
-            row["ratio"][k] = ratio
-            row["pooled_ratio"][k] = pratio
+            est = row["per_run"][k]
+            ses = row["per_run_stderr"][k]
+            rp = _ratio(est[: a.pool], ses[: a.pool])
+            ra = _ratio(est, ses)
+            row["ratio_pool"][k], row["ratio_all"][k] = rp, ra
             tol = {"K_t_y": 0.1, "K_t_phi": 0.1, "tau_e_phi_s": 0.02,
                    "K_e_phi": 0.1 * truth["K_e_phi"]}.get(k)
-            verdict = ""
-            if tol is not None and pv is not None:
-                verdict = "ok " if abs(pv - truth[k]) <= tol + 1e-12 else "MISS"
-            print(f"  {k:<12} truth {truth[k]:7.3f}  pooled {pv if pv is None else f'{pv:7.3f}'}"
-                  f" ± {pse if pse is None else f'{pse:6.3f}'} {verdict:4}  runs: mean "
-                  f"{est.mean():7.3f} spread {spread:6.3f} median se {med:6.3f} "
-                  f"spread/se {ratio:5.2f}{'  OUT' if not 0.5 <= ratio <= 2 else ''}  "
-                  f"pooled (spread/sqrt{a.pool})/se {pratio:5.2f}")
+            cells = []
+            for pv, pse in zip(row["pools"], row["pools_stderr"]):
+                v = None if pv is None else pv[k]
+                se = None if pse is None else pse.get(k)
+                mark = ""
+                if tol is not None and v is not None:
+                    mark = "" if abs(v - truth[k]) <= tol + 1e-9 else "*"
+                cells.append("-" if v is None else
+                             f"{v:.3f}{'' if se is None else f'±{se:.3f}'}{mark}")
+            print(f"  {k:<12} truth {truth[k]:7.3f}  pools {' '.join(cells)}  "
+                  f"spread/se seeds 0-{a.pool - 1} {rp:5.2f}{' OUT' if not 0.5 <= rp <= 2 else ''}"
+                  f", 0-{a.seeds - 1} {ra:5.2f}{' OUT' if not 0.5 <= ra <= 2 else ''}")
+        for i, ws in enumerate(row["pools_warnings"]):
+            for w in ws or []:
+                print(f"  pool {i} warning: {w}")
         sys.stdout.flush()
         out["models"][model] = row
+    load1 = os.getloadavg()
+    out["load_after"] = load1
+    print(f"load {load1[0]:.1f} {load1[1]:.1f} {load1[2]:.1f} ('*': outside the tolerance)")
     if a.json:
         print(json.dumps(out))
     return 0
