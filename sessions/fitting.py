@@ -140,13 +140,13 @@ def _assemble(runs: list[FitRun], rows: list[tuple[dict | None, str | None]],
             outside = outside_runs(out["pooled"], out["runs"])
             out["pooled"]["outside_runs"] = sorted(outside)
             out["pooled"]["warnings"] = list(out["pooled"].get("warnings") or []) + \
-                list(outside.values())
+                outside_warning(outside, sum(1 for r in out["runs"] if r.get("converged")))
     return out
 
 
 def outside_runs(pooled: Mapping, runs: Sequence[Mapping]) -> dict[str, str]:
-    """A warning for each parameter whose pooled estimate lies outside the range of its
-    converged runs' own estimates (a pool of runs that agree should land among them; one
+    """Each parameter whose pooled estimate lies outside the range of its converged runs'
+    own estimates, with the numbers (a pool of runs that agree should land among them; one
     outside, as S01's K_t_phi 0.58 against runs -0.12..0.17, marks a ridge the pool
     resolved differently from every run, or a local minimum). Fixed parameters and
     fewer than two converged runs: nothing to compare."""
@@ -162,11 +162,18 @@ def outside_runs(pooled: Mapping, runs: Sequence[Mapping]) -> dict[str, str]:
         v = pooled["params"][k]
         lo, hi = min(p[k] for p in own), max(p[k] for p in own)
         if not lo - 1e-9 <= v <= hi + 1e-9:
-            out[k] = (f"pooled {k} = {v:.3f} lies outside its {len(own)} runs' own "
-                      f"estimates ({lo:.3f}..{hi:.3f}): a ridge the pool resolves "
-                      "differently from each run, or a local minimum; do not read it as "
-                      "their summary")
+            out[k] = f"{k} {v:.3f} (runs {lo:.3f}..{hi:.3f})"
     return out
+
+
+def outside_warning(outside: Mapping[str, str], n_runs: int) -> list[str]:
+    """The one warning of ``outside_runs``' parameters (none: no warning)."""
+    if not outside:
+        return []
+    return [f"pooled estimates outside their {n_runs} runs' own estimates: "
+            + ", ".join(outside.values()) + ": a ridge the pool resolves differently from "
+            "each run, runs that are not of one pilot, or a local minimum; do not read the "
+            "pool as their summary"]
 
 
 def fit_files(paths: Sequence[str | Path | FitRun], method: str = DEFAULT_METHOD,
@@ -388,6 +395,7 @@ def feedforward_figure(subjects: Sequence[Mapping] | Mapping[str, Mapping], z: f
 
 __all__ = [
     "NEEDED", "WORKERS", "analysis_fits", "feedforward_figure", "fit_files", "fit_subject",
-    "fit_subjects", "load_fit_run", "outside_runs", "parse_fix", "result_row",
+    "fit_subjects", "load_fit_run", "outside_runs", "outside_warning", "parse_fix",
+    "result_row",
     "subject_name",
 ]

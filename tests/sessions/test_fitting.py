@@ -239,9 +239,7 @@ def test_a_pooled_estimate_outside_its_runs_is_flagged():
     runs = [_row({**base, "K_t_phi": v}) for v in (-0.12, 0.05, 0.17)]
     pooled = _row({**base, "K_t_phi": 0.58})
     out = SF.outside_runs(pooled, runs)
-    assert list(out) == ["K_t_phi"]
-    assert "pooled K_t_phi = 0.580 lies outside its 3 runs' own estimates (-0.120..0.170)" \
-        in out["K_t_phi"]
+    assert out == {"K_t_phi": "K_t_phi 0.580 (runs -0.120..0.170)"}
     assert SF.outside_runs(_row({**base, "K_t_phi": 0.1}), runs) == {}
     assert SF.outside_runs(_row({**base, "K_t_phi": 0.58}, fixed=["K_t_phi"]), runs) == {}
     assert SF.outside_runs(pooled, runs[:1] + [_row(None, converged=False)]) == {}
@@ -250,4 +248,8 @@ def test_a_pooled_estimate_outside_its_runs_is_flagged():
     res = SF._assemble([None, None, None], [(r, None) for r in runs] + [(pooled, None)],
                        "pem", {}, pooled=True)
     assert res["pooled"]["outside_runs"] == ["K_t_phi"]
-    assert res["pooled"]["warnings"] == ["omega_nms = 100 is at the bound", out["K_t_phi"]]
+    (w,) = SF.outside_warning(out, 3)
+    assert w.startswith("pooled estimates outside their 3 runs' own estimates: K_t_phi "
+                        "0.580 (runs -0.120..0.170): ")
+    assert res["pooled"]["warnings"] == ["omega_nms = 100 is at the bound", w]
+    assert SF.outside_warning({}, 3) == []
