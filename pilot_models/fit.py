@@ -130,7 +130,10 @@ _STEPS = ((-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1))
 #: beyond (each pair's likelihood weighted by the ticks it stands for), and at most
 #: PROFILE_NFEV evaluations a pair (warm from its neighbour, they need few).
 PROFILE_DENSE = 2
-PROFILE_STRIDE = 2
+#: 3, not 2: 15 % less CPU a fit; over seeds 0-9 of the four models 37 of 40 runs and all
+#: 8 pools gave the same estimates (3 runs moved one tick), every spread/stderr ratio
+#: within 0.14 of stride 2's (scripts/fit_targets.py)
+PROFILE_STRIDE = 3
 PROFILE_NFEV = 4
 #: The delays' share of the standard errors comes from the profile of the criterion over
 #: the delay grid through the chosen pair: every n_ey of the grid at the chosen n_ephi, and
