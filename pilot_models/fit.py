@@ -93,10 +93,10 @@ from pilot_models import fit_kernels as fk
 from pilot_models.blas import one_blas_thread
 from pilot_models.config import PilotConfig
 from pilot_models.fit_names import DEFAULT_METHOD, METHODS, NAMES
-from pilot_models.model_pilot import pack_pilot
+from pilot_models.model_pilot import _GAIN, pack_pilot
 from plant import channels as ch
 from plant.errors import UsageError
-from plant.helicopter import _KCY, _SMAX, disturbance_table, pack_plant
+from plant.helicopter import _KCY, _SGAIN, _SMAX, disturbance_table, pack_plant
 
 #: The noise model of ``pem``: Eq. 20's remnant filter with its omega_n, zeta_n fitted
 #: (start: the config's), within these bounds. Its whitening keeps the low frequencies
@@ -147,6 +147,9 @@ START_FEEDFORWARD = 0.5
 #: ``settle_ticks``: the whitening filter's impulse response, relative to its peak, below
 #: which a residual left out at the stop no longer reaches the kept ticks.
 SETTLE_LEVEL = 1e-6
+#: The Jacobian of ``open`` and ``pem`` from the pilot's structure
+#: (``Problem._analytic_jacobian``) instead of a simulation per column.
+ANALYTIC_JACOBIAN = True
 #: A window shorter than this is refused.
 MIN_WINDOW_S = 10.0
 #: A run whose stick sits at its stop for more than this share of the window is refused.
@@ -371,6 +374,7 @@ class Problem:
             self._keep.append(~_dilate(c, settle)[r.start:])
         self.sizes = [r.n - r.start if k is None else int(k.sum())
                       for r, k in zip(self.runs, self._keep)]
+        self._sig: list[tuple[np.ndarray, ...] | None] = [None] * len(self.runs)
         self.n_eval = 0
         self._filters: dict[tuple[float, float], tuple[np.ndarray, np.ndarray]] = {}
         self._groups: dict[tuple[bytes, int], list[int]] = {}
@@ -460,7 +464,86 @@ class Problem:
         return np.concatenate([self._post(i, xn, e)
                                for i, e in enumerate(self.raw(x, n_ey, n_ephi))])
 
+    def _signals(self, i: int) -> tuple[np.ndarray, ...]:
+        """Run i's e_y, e_y', e_y'', f_t'', f_t''', phi as the pilot reads them."""
+        if self._sig[i] is None:
+            fr = self.runs[i].frames
+            self._sig[i] = (fr[:, ch.E_Y], fr[:, ch.F_T_DOT] - fr[:, ch.Y_DOT],
+                            fr[:, ch.F_T_DDOT] - fr[:, ch.Y_DDOT], fr[:, ch.F_T_DDOT],
+                            fr[:, ch.F_T_DDDOT], fr[:, ch.PHI])
+        return self._sig[i]
+
+    def _analytic_jacobian(self, x: np.ndarray, n_ey: int, n_ephi: int) -> np.ndarray:
+        """The Jacobian of the pilot fed the measured signals (``open``, ``pem``) from its
+        structure: u_c is bilinear in the five gains, so its derivatives are sums of the
+        delayed signals, each filtered by H_nms (one pass of the filter over all the
+        columns); omega_nms and zeta_nms by forward differences of H_nms alone; zero where
+        the stick of the candidate is clamped. A test holds it to the forward differences
+        of whole simulations, which cost a simulation a column."""
+        xn = self._xn(x)
+        v = self.values(x)
+        dt = self.runs[0].dt
+        b, a = _nms_tf(v["omega_nms"], v["zeta_nms"], dt)
+        gains = [k for k in self.free if k not in ("omega_nms", "zeta_nms")]
+        nms = [(j, k) for j, k in enumerate(self.free) if k in ("omega_nms", "zeta_nms")]
+        jac = np.empty((sum(self.sizes), x.size))
+        o = 0
+        for i, r in enumerate(self.runs):
+            e, e1, e2, f2, f3, phi = self._signals(i)
+            kty = v["K_t_y"] / r.K_c_y_inverse
+            ktphi = v["K_t_phi"] / r.K_c_phi_inverse
+            key, tey, kephi = v["K_e_y"], v["T_e_y_s"], v["K_e_phi"]
+            n_both = n_ey + n_ephi
+            phit = kty * f2 + _delayed(key * (tey * e1 + e), n_ey)
+            phitd = kty * f3 + _delayed(key * (tey * e2 + e1), n_ey)
+            ephi_d = _delayed(phit - phi, n_ephi)
+            uc = ktphi * phitd + kephi * ephi_d
+            sens = {
+                "K_t_y": (ktphi * f3 + kephi * _delayed(f2, n_ephi)) / r.K_c_y_inverse,
+                "K_t_phi": phitd / r.K_c_phi_inverse,
+                "K_e_phi": ephi_d,
+                "K_e_y": ktphi * _delayed(tey * e2 + e1, n_ey)
+                + kephi * _delayed(tey * e1 + e, n_both),
+                "T_e_y_s": key * (ktphi * _delayed(e2, n_ey) + kephi * _delayed(e1, n_both)),
+            }
+            rows = fk.arma_filter_rows(b, a, np.ascontiguousarray([uc] + [sens[k]
+                                                                         for k in gains]))
+            gain = float(r.pilot[_GAIN])
+            smax = float(r.plant[_SMAX])
+            # d(u - u_hat) / d(x0): zero where the candidate's stick is clamped
+            scale = np.where(np.abs(rows[0] / gain) < smax, -float(r.plant[_SGAIN]) / gain,
+                             0.0)
+            cols = {k: rows[1 + g] for g, k in enumerate(gains)}
+            for j, k in nms:
+                h = 1e-7 * max(abs(x[j]), 0.1)
+                xp = x[j] + h if x[j] + h <= self.ub[j] else x[j] - h
+                om, ze = (xp, v["zeta_nms"]) if k == "omega_nms" else (v["omega_nms"], xp)
+                bp, ap = _nms_tf(om, ze, dt)
+                cols[k] = (fk.arma_filter(bp, ap, uc) - rows[0]) / (xp - x[j])
+            m = self.sizes[i]
+            for j, k in enumerate(self.free):
+                jac[o:o + m, j] = self._post(i, xn, scale * cols[k])
+            o += m
+        if x.size > self.n_free:  # the noise model's columns: refiltering the residual
+            base = self.raw(x, n_ey, n_ephi)
+            for j in range(self.n_free, x.size):
+                h = 1e-7 * max(abs(x[j]), 0.1)
+                xp = x.copy()
+                xp[j] = x[j] + h if x[j] + h <= self.ub[j] else x[j] - h
+                xnp = np.asarray(xp[self.n_free:])
+                jac[:, j] = np.concatenate([(self._post(i, xnp, e0) - self._post(i, xn, e0))
+                                            / (xp[j] - x[j]) for i, e0 in enumerate(base)])
+        return jac
+
     def jacobian(self, x: np.ndarray, n_ey: int, n_ephi: int) -> np.ndarray:
+        """The Jacobian of the residual: from the pilot's structure for ``open`` and
+        ``pem`` with the compiled backend (``_analytic_jacobian``), else by forward
+        differences (``forward_jacobian``)."""
+        if self.method != "closed" and self.backend == "compiled" and ANALYTIC_JACOBIAN:
+            return self._analytic_jacobian(x, n_ey, n_ephi)
+        return self.forward_jacobian(x, n_ey, n_ephi)
+
+    def forward_jacobian(self, x: np.ndarray, n_ey: int, n_ephi: int) -> np.ndarray:
         """Forward differences: one simulation per model parameter; the noise model's
         columns only refilter the residual."""
         xn = self._xn(x)
@@ -527,6 +610,15 @@ def _solve(prob: Problem, x0: np.ndarray, n_ey: int, n_ephi: int, *,
 
 
 # ----------------------------------------------------------------------------- start
+
+
+def _delayed(x: np.ndarray, n: int) -> np.ndarray:
+    """x delayed by n ticks, zero before (the model pilot's delay rings start empty)."""
+    if n <= 0:
+        return x
+    out = np.zeros_like(x)
+    out[n:] = x[:-n]
+    return out
 
 
 def _nms_tf(omega: float, zeta: float, dt: float) -> tuple[np.ndarray, np.ndarray]:

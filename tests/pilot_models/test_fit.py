@@ -425,3 +425,22 @@ def test_the_fit_says_when_the_data_do_not_separate_k_t_phi_from_the_delays(cfg)
     r = rl.ridge["tau_e_y_s"]
     assert r["interval_s"][1] - r["interval_s"][0] <= 0.1
     assert not any("trades against" in w for w in rl.warnings)
+
+
+@pytest.mark.parametrize("method", ["pem", "open"])
+def test_the_analytic_jacobian_is_the_forward_differences(cfg, method):
+    """``Problem.jacobian`` from the pilot's structure against forward differences of whole
+    simulations (the definition), away from the truth, with parameters fixed or free, a
+    run whose stick touches its stop included (its ticks left out alike)."""
+    for model, seed, fixed in (("RLFF", 0, {}), ("RFF", 5, {}),
+                               ("FB", 1, {"omega_nms": 12.0, "K_t_phi": 0.3})):
+        run = F.model_runs(cfg, model, [seed], duration_s=None if seed == 5 else 20.0)[0]
+        prob = F.Problem([run], method, fixed)
+        x = prob.start_vector({**run.defaults, **F.truth_of(cfg, model), "K_t_y": 0.6,
+                               "K_e_y": 0.2, "T_e_y_s": 0.8})
+        ja = prob.jacobian(x, 10, 25)
+        jf = prob.forward_jacobian(x, 10, 25)
+        assert ja.shape == jf.shape == (sum(prob.sizes), x.size)
+        scale = np.abs(jf).max(axis=0)
+        assert np.all(scale > 0)
+        assert np.max(np.abs(ja - jf) / scale) < 5e-4, (model, method)
