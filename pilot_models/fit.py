@@ -583,6 +583,9 @@ class _Point:
     nfev: int
     message: str
     jac: np.ndarray | None = None
+    #: least_squares' active_mask: -1 / +1 where a bound is active (trf's iterates stay
+    #: strictly inside, so a value "at" its bound is only near it: zeta_nms 4.995 of 5)
+    active: np.ndarray | None = None
 
 
 def _solve(prob: Problem, x0: np.ndarray, n_ey: int, n_ephi: int, *,
@@ -606,7 +609,8 @@ def _solve(prob: Problem, x0: np.ndarray, n_ey: int, n_ephi: int, *,
         except ValueError as exc:  # residuals not finite at the start
             return _Point(n_ey, n_ephi, x0, math.inf, -1, 0, str(exc))
     cost = float(2.0 * r.cost) if np.isfinite(r.cost) else math.inf
-    return _Point(n_ey, n_ephi, r.x, cost, int(r.status), int(r.nfev), str(r.message), r.jac)
+    return _Point(n_ey, n_ephi, r.x, cost, int(r.status), int(r.nfev), str(r.message), r.jac,
+                  np.asarray(r.active_mask))
 
 
 # ----------------------------------------------------------------------------- start
@@ -1166,8 +1170,15 @@ def _result(prob: Problem, pt: _Point, seconds: float, nfev: int, evals: int,
                     stderr[k] = s
         for k, s in zip(prob.free, se):
             stderr[k] = float(s)
-    at_bounds = [k for k, x in zip(prob.free, pt.x)
-                 if np.isclose(x, BOUNDS[k][0]) or np.isclose(x, BOUNDS[k][1])]
+    active = pt.active if pt.active is not None else np.zeros(pt.x.size)
+    at_bounds = []
+    near_bounds = []  # within one standard error of a bound, not at it
+    for k, x, act in zip(prob.free, pt.x, active):
+        lo, hi = BOUNDS[k]
+        if act != 0 or np.isclose(x, lo) or np.isclose(x, hi):
+            at_bounds.append(k)
+        elif stderr.get(k) is not None and min(x - lo, hi - x) < stderr[k]:
+            near_bounds.append(k)
     ey_max = r0.ticks(DELAY_MAX_S["tau_e_y_s"])
     ep_max = r0.ticks(DELAY_MAX_S["tau_e_phi_s"])
     if "tau_e_y_s" not in prob.fixed and pt.n_ey == ey_max:
@@ -1183,9 +1194,15 @@ def _result(prob: Problem, pt: _Point, seconds: float, nfev: int, evals: int,
             warnings.append(stop_warning(r.name, share, int(round(share * (r.n - r.start))),
                                          r.n - r.start - size))
     for k in at_bounds:
-        warnings.append(f"{k} = {params[k]:.4g} is at the bound of its search range: the criterion "
-                        "is lowest there, not at a minimum inside it (the value and its "
-                        "standard error are not an estimate)")
+        warnings.append(f"{k} = {params[k]:.4g} is at the bound of its search range: the "
+                        "criterion is lowest there, not at a minimum inside it (the value "
+                        "and its standard error are not an estimate)")
+    for k in near_bounds:
+        b = min(BOUNDS[k], key=lambda v: abs(v - params[k]))
+        warnings.append(f"{k} = {params[k]:.4g} is within one standard error "
+                        f"({stderr[k]:.3g}) of the bound {b:g} of its search range: the bound, "
+                        "not the data, limits it")
+    at_bounds = at_bounds + near_bounds
     warnings.extend(ridge_warnings(ridge))
     # VAF of the model simulated from the measured inputs, and of the whole loop
     sim_prob = Problem(runs, "open", {})

@@ -42,35 +42,17 @@ from pilot_models.model_pilot import (
 from plant import channels as ch
 from plant.helicopter import _DT, _KCY, _SGAIN, _SMAX, clamp_stick, reset_impl, tick_core
 from plant.jit import njit
-from plant.lti import zoh
+from plant.lti import second_order, zoh
 
 
 @lru_cache(maxsize=256)
 def nms_matrices(omega: float, zeta: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
-    """The exact zero-order-hold step of H_nms (what ``pack_pilot`` computes by ``zoh``;
-    a test holds them together to 1e-12), in closed form: a fit asks for a new
-    (omega, zeta) at every evaluation and difference, and the series of ``zoh`` was a
-    sixth of a fit's time. Cached; read only.
-
-    With mu = -zeta omega and q^2 = mu^2 - omega^2 (A's eigenvalues mu +- q),
-    exp(A dt) = e^(mu dt) (cosh(q dt) I + sinh(q dt) / q (A - mu I)) (q imaginary: cos,
-    sin), and Bd = A^-1 (Ad - I) B."""
-    w2 = omega * omega
-    mu = -zeta * omega
-    q = complex(mu * mu - w2) ** 0.5
-    qt = q * dt
-    c = math.cosh(qt.real) if qt.imag == 0.0 else math.cos(qt.imag)
-    if abs(qt) > 1e-4:
-        sh = (math.sinh(qt.real) / q.real) if qt.imag == 0.0 else math.sin(qt.imag) / q.imag
-    else:  # sinh(q dt) / q by its series (q near 0: zeta near 1)
-        q2 = (q * q).real
-        sh = dt * (1.0 + q2 * dt * dt / 6.0 + q2 * q2 * dt**4 / 120.0)
-    e = math.exp(mu * dt)
-    # A - mu I = [[-mu, 1], [-w2, -2 zeta omega - mu]] = [[-mu, 1], [-w2, mu]]
-    ad = np.array([[e * (c - mu * sh), e * sh], [-e * w2 * sh, e * (c + mu * sh)]])
-    # A^-1 = [[-2 zeta omega, -1], [w2, 0]] / w2, B = [0, w2]: Bd = A^-1 (Ad - I) B
-    m = ad - np.eye(2)
-    bd = np.array([[2.0 * mu * m[0, 1] * w2 - m[1, 1] * w2], [w2 * m[0, 1] * w2]]) / w2
+    """The exact zero-order-hold step of H_nms (as ``pack_pilot`` computes it, bit for bit:
+    a fitted set flies as it was fitted; cached: a fit's differences keep omega and zeta
+    for most columns). Read only. (A closed form was tried: the same to 1e-14, not bit
+    for bit, and no faster in a whole fit.)"""
+    a, b, _ = second_order(omega, zeta)
+    ad, bd = zoh(a, b, dt)
     ad.flags.writeable = False
     bd.flags.writeable = False
     return ad, bd

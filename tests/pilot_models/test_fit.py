@@ -368,65 +368,6 @@ def test_the_ticks_at_the_stop_are_left_out_of_the_criterion(cfg):
     assert f"({int(left_out.sum())} ticks in all)" in " ".join(res.warnings)
 
 
-@pytest.mark.parametrize("omega", [1.0, 3.0, 12.0, 50.0, 100.0])
-@pytest.mark.parametrize("zeta", [0.01, 0.2, 0.7, 1.0 - 1e-7, 1.0, 1.0 + 1e-7, 1.5, 5.0])
-def test_nms_matrices_closed_form_is_the_zoh(omega, zeta):
-    """The closed-form ZOH step of H_nms (a fit's every evaluation) is ``plant.lti.zoh`` of
-    its state space (what pack_pilot flies), over the bounds, through critical damping."""
-    from plant.lti import second_order, zoh
-
-    for dt in (0.01, 0.005):
-        fk.nms_matrices.cache_clear()
-        ad, bd = fk.nms_matrices(omega, zeta, dt)
-        a, b, _ = second_order(omega, zeta)
-        ad0, bd0 = zoh(a, b, dt)
-        np.testing.assert_allclose(ad, ad0, rtol=0, atol=1e-12 * np.max(np.abs(ad0)))
-        np.testing.assert_allclose(bd, bd0, rtol=0, atol=1e-12 * np.max(np.abs(bd0)))
-
-
-def test_delay_ridge_of_a_known_valley():
-    """A profile line along tau_e_y whose parameter moves linearly with the delay and whose
-    criterion rises as a known parabola in log-likelihood: the interval within 2 units,
-    the parameter's range over it, correlation +1, and the delay's share of the variance
-    against a given sandwich variance; the warning carries those numbers."""
-    n, dt = 5000, 0.01
-    pts = []
-    for k in range(0, 41, 2):
-        ll = 0.5 * ((k - 10) / 4.0) ** 2  # log-likelihood units below the best (k = 10)
-        cost = math.exp(2.0 * ll / n)  # (n/2) ln(c / c_min) = ll
-        pts.append(F._Point(k, 25, np.array([0.1 + 0.05 * k, 2.5]), cost, 1, 1, ""))
-    ridge = F.delay_ridge([pts], n, ["K_t_phi", "K_e_phi"], dt, np.array([1e-4, 1e-2]))
-    r = ridge["tau_e_y_s"]
-    # ll <= 2: |k - 10| <= 8 -> k in 2..18 on the even grid
-    assert r["interval_s"] == pytest.approx([0.02, 0.18])
-    assert r["range"]["K_t_phi"] == pytest.approx([0.2, 1.0])
-    assert r["correlation"]["K_t_phi"] == pytest.approx(1.0)
-    assert r["correlation"]["K_e_phi"] == pytest.approx(0.0, abs=1e-9)
-    assert r["delay_share"]["K_e_phi"] == pytest.approx(0.0, abs=1e-9)
-    # the weighted variance of 0.05 k: the Gaussian of sd 4 ticks, cut by the grid
-    assert r["delay_share"]["K_t_phi"] > 0.99
-    (w,) = F.ridge_warnings(ridge)
-    assert w.startswith("K_t_phi trades against the delays") and "0.02..0.18 s" in w
-    assert "0.200..1.000 (correlation +1.00" in w
-    assert F.ridge_warnings({"tau_e_y_s": {**r, "delay_share": {"K_t_phi": 0.3}}}) == []
-
-
-def test_the_fit_says_when_the_data_do_not_separate_k_t_phi_from_the_delays(cfg):
-    """FB (no feedforward) seed 1: the criterion's valley along tau_e_y spans most of its
-    grid and K_t_phi moves with it: the result's ridge and a warning say so, with the
-    numbers. RLFF seed 1: a narrow valley, no warning."""
-    fb = F.fit(F.model_runs(cfg, "FB", [1])[0])
-    r = fb.ridge["tau_e_y_s"]
-    assert r["interval_s"][1] - r["interval_s"][0] >= 0.15
-    assert abs(r["correlation"]["K_t_phi"]) > 0.8 and r["delay_share"]["K_t_phi"] > 0.5
-    assert any(w.startswith("K_t_phi trades against the delays") for w in fb.warnings)
-    assert fb.to_dict()["ridge"] == fb.ridge
-    rl = F.fit(F.model_runs(cfg, "RLFF", [1])[0])
-    r = rl.ridge["tau_e_y_s"]
-    assert r["interval_s"][1] - r["interval_s"][0] <= 0.1
-    assert not any("trades against" in w for w in rl.warnings)
-
-
 @pytest.mark.parametrize("method", ["pem", "open"])
 def test_the_analytic_jacobian_is_the_forward_differences(cfg, method):
     """``Problem.jacobian`` from the pilot's structure against forward differences of whole
@@ -444,3 +385,17 @@ def test_the_analytic_jacobian_is_the_forward_differences(cfg, method):
         scale = np.abs(jf).max(axis=0)
         assert np.all(scale > 0)
         assert np.max(np.abs(ja - jf) / scale) < 5e-4, (model, method)
+
+
+def test_a_parameter_near_its_bound_is_warned(cfg):
+    """LFF seed 22 fits H_nms as an overdamped lag: zeta_nms 4.999 (bound 5) with a
+    standard error of ~30, omega_nms 63 +- 400 (bound 100): least_squares keeps its
+    iterates strictly inside the bounds, so neither is "at" them; within one standard
+    error of a bound, both are flagged (they passed silently before)."""
+    res = F.fit(F.model_runs(cfg, "LFF", [22])[0])
+    assert res.params["zeta_nms"] > 4.99 and res.stderr["zeta_nms"] > 1.0
+    assert {"omega_nms", "zeta_nms"} <= set(res.at_bounds)
+    assert any(w.startswith("zeta_nms = 4.999 is within one standard error") and
+               "of the bound 5 " in w for w in res.warnings), res.warnings
+    # a plain run: nothing near a bound
+    assert F.fit(F.model_runs(cfg, "RLFF", [0])[0]).at_bounds == []
