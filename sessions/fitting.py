@@ -348,12 +348,20 @@ def analysis_fits(signals, res: Mapping, method: str = DEFAULT_METHOD, *,
     return out
 
 
+def flagged(row: Mapping, key: str) -> bool:
+    """Whether a warning of fit ``row`` concerns parameter ``key``: at or near a bound,
+    a pool outside its runs there, or its ridge with the delays."""
+    return (key in (row.get("at_bounds") or []) or key in (row.get("outside_runs") or [])
+            or any(w.startswith(f"{key} ") for w in row.get("warnings") or []))
+
+
 def feedforward_figure(subjects: Sequence[Mapping] | Mapping[str, Mapping], z: float = 1.96):
     """K_t_y and K_t_phi per subject (the pooled fit of each subject's measurement runs)
     with +-z standard errors, and each run's estimate as a small dot; dashed lines at
     Table 1's values 0 and 1.
     ``subjects``: ``fit_subject`` results, or a mapping name -> result. A subject whose fit
-    did not converge is drawn as a grey cross at 0 with "n.c." and no error bar."""
+    did not converge is drawn as a grey cross at 0 with "n.c." and no error bar; an
+    estimate a warning concerns (``flagged``) is drawn hollow with a "!"."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -378,7 +386,12 @@ def feedforward_figure(subjects: Sequence[Mapping] | Mapping[str, Mapping], z: f
                 v = pooled["params"][key]
                 se = (pooled.get("stderr") or {}).get(key)
                 err = z * se if se is not None and math.isfinite(se) else None
-                ax.errorbar(i, v, yerr=err, fmt="o", color="C3", capsize=4, ms=6)
+                doubt = flagged(pooled, key)
+                ax.errorbar(i, v, yerr=err, fmt="o", color="C3", capsize=4, ms=6,
+                            mfc="none" if doubt else "C3")
+                if doubt:  # a warning concerns this estimate: hollow, with a "!"
+                    ax.annotate("!", (i, v), textcoords="offset points", xytext=(6, 2),
+                                fontsize=10, color="C3", fontweight="bold")
             else:
                 ax.plot(i, 0.0, "x", color="0.5", ms=8)
                 ax.annotate("n.c.", (i, 0.0), textcoords="offset points", xytext=(4, 4),
@@ -395,6 +408,7 @@ def feedforward_figure(subjects: Sequence[Mapping] | Mapping[str, Mapping], z: f
 
 __all__ = [
     "NEEDED", "WORKERS", "analysis_fits", "feedforward_figure", "fit_files", "fit_subject",
+    "flagged",
     "fit_subjects", "load_fit_run", "outside_runs", "outside_warning", "parse_fix",
     "result_row",
     "subject_name",

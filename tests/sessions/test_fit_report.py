@@ -101,3 +101,21 @@ def test_the_table_fits_an_1100_px_window(tmp_path):
     got = json.loads(m.group(1).replace("&quot;", '"'))
     assert got["width"] == 1100
     assert got["table"] <= got["content"] + 0.5 <= got["width"], got
+
+
+def test_the_feedforward_figure_marks_flagged_estimates():
+    """S01's pooled K_t_phi is outside its runs (flagged): drawn hollow with a "!"; its
+    K_t_y and the other subjects' estimates filled, no mark."""
+    from sessions.fitting import feedforward_figure, flagged
+
+    subs = _res()["pilot_fit"]["conditions"][0]["subjects"]
+    assert flagged(subs["S01"]["pooled"], "K_t_phi")
+    assert not flagged(subs["S01"]["pooled"], "K_t_y")
+    assert flagged({"warnings": ["K_t_y trades against the delays ..."]}, "K_t_y")
+    fig = feedforward_figure(subs)
+    ax_y, ax_phi = fig.get_axes()
+    for ax, marked in ((ax_y, []), (ax_phi, [0])):
+        pooled = [ln for ln in ax.get_lines() if ln.get_marker() == "o"]
+        hollow = [i for i, ln in enumerate(pooled) if ln.get_markerfacecolor() == "none"]
+        assert hollow == marked
+        assert [t.get_text() for t in ax.texts if t.get_text() == "!"] == ["!"] * len(marked)
