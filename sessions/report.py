@@ -1403,10 +1403,15 @@ def _pilot_fit_rows(subs: dict) -> list[dict]:
 def _flags(r: dict) -> dict[str, str]:
     """The parameters of a fit row to mark in the table, with why: at a bound of the
     search, or (a pool) outside its runs' own estimates."""
-    out = {k: "at the bound of its search range: not an estimate"
-           for k in r.get("at_bounds") or []}
+    out = {k: "at (or within a standard error of) the bound of its search range: not an "
+           "estimate" for k in r.get("at_bounds") or []}
     for k in r.get("outside_runs") or []:
         out[k] = (out[k] + "; " if k in out else "") + "outside its runs' own estimates"
+    for w in r.get("warnings") or []:
+        k = w.split(" ", 1)[0]
+        if k in FIT_COLUMNS and "trades against the delays" in w:
+            out[k] = (out[k] + "; " if k in out else "") + \
+                "trades against the delays: these data do not separate them"
     return out
 
 
@@ -1463,15 +1468,31 @@ def _pilot_fit_html(res: dict, cond: str | None, key: str, figs: dict) -> list[s
     parts.append("<div id='pilot_fit_table'>"
                  + _table(["subject", "runs", "method", "VAF %", *FIT_COLUMNS], rows, "fit")
                  + "</div>")
-    warned = [(r["subject"], r["fit"], w) for r in _pilot_fit_rows(subs)
-              for w in r["warnings"]]
-    if warned:
+    # the pools' warnings in full; of the runs' own fits (not in the table) the stop
+    # contacts the pool does not already name, the rest counted (pilot_fit.csv has them)
+    warned: list[tuple[str, str, str]] = []
+    more: dict[str, int] = {}
+    rows_all = _pilot_fit_rows(subs)
+    pooled_w = {r["subject"]: set(r["warnings"]) for r in rows_all if r["fit"] == "pooled"}
+    for r in rows_all:
+        for w in r["warnings"]:
+            if r["fit"] == "pooled":
+                warned.append((r["subject"], r["fit"], w))
+            elif "touches its stop" in w:
+                if w not in pooled_w.get(r["subject"], set()):
+                    warned.append((r["subject"], r["fit"], w))
+            else:
+                more[r["subject"]] = more.get(r["subject"], 0) + 1
+    if warned or more:
         parts.append(f"<p class='warn'>{len(warned)} warning(s) on these fits (the flagged "
                      "cells above in this colour); read the numbers with them:</p><ul "
                      "class='warn small'>" + "".join(
                          f"<li>{html.escape(sid)}"
                          + (": " if w.startswith(which) else f", {html.escape(which)}: ")
-                         + f"{html.escape(w)}</li>" for sid, which, w in warned) + "</ul>")
+                         + f"{html.escape(w)}</li>" for sid, which, w in warned)
+                     + "".join(f"<li>{html.escape(sid)}: {n} more on its runs' own fits "
+                               "(ridges, bounds: pilot_fit.csv)</li>"
+                               for sid, n in more.items()) + "</ul>")
     skipped = [s for f in subs.values() for s in f.get("skipped", [])]
     if skipped:
         parts.append(f"<p class='warn'>{len(skipped)} measurement run(s) could not be fitted: "

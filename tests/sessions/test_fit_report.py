@@ -44,6 +44,11 @@ def _res(value: float = 0.25, se: float = 0.05) -> dict:
     for s in ("S03", "S04"):
         subs[s] = {"runs": runs(), "pooled": dict(_fit_row(value, se), n_runs=2),
                    "skipped": []}
+    # S03: its pool's K_t_y on a ridge with the delays; two of its runs' own warnings
+    subs["S03"]["pooled"]["warnings"] = ["K_t_y trades against the delays along a flat "
+                                         "valley of the criterion: ..."]
+    subs["S03"]["runs"][0]["warnings"] = ["K_t_phi trades against the delays ...",
+                                          "zeta_nms = 4.999 is within one standard error"]
     return {"pilot_fit": {"method": "pem", "workers": 2, "seconds": 3.0, "fits": 12,
                           "conditions": [{"condition": None, "subjects": subs}]}}
 
@@ -58,11 +63,17 @@ def test_flagged_cells_and_the_warnings_in_words():
                if re.search(r'class="[^"]*\bwarn\b', attr)}
     assert flagged == {"omega_nms", "K_t_phi"}
     attr = dict(zip(NAMES, (a for a, _ in cells[4:])))
-    assert 'title="omega_nms: at the bound of its search range' in attr["omega_nms"]
+    assert 'title="omega_nms: at (or within a standard error of) the bound' in attr["omega_nms"]
     assert "outside its runs&#x27; own estimates" in attr["K_t_phi"]
     assert [t for _, t in cells[4:]] == ["0.250 ± 0.050"] * len(NAMES)  # the text as before
     # every warning, pooled and per run, in words
-    assert "3 warning(s) on these fits" in html
+    assert "4 warning(s) on these fits" in html
+    assert "S03: 2 more on its runs' own fits (ridges, bounds: pilot_fit.csv)" in html
+    row3 = html[html.index('<td class="l">S03</td>'):]
+    row3 = row3[: row3.index("</tr>")]
+    cells3 = re.findall(r"<td([^>]*)>([^<]*)</td>", row3)[4:]
+    assert [k for k, (a, _) in zip(NAMES, cells3) if "warn" in a] == ["K_t_y"]
+    assert "trades against the delays" in cells3[0][0]
     for w in ("S01, pooled: omega_nms = 100 is at the bound",
               "S01: run1.lrrun: the stick touches its stop for 0.29 %"):
         assert w in html.replace("&#x27;", "'")
@@ -104,8 +115,8 @@ def test_the_table_fits_an_1100_px_window(tmp_path):
 
 
 def test_the_feedforward_figure_marks_flagged_estimates():
-    """S01's pooled K_t_phi is outside its runs (flagged): drawn hollow with a "!"; its
-    K_t_y and the other subjects' estimates filled, no mark."""
+    """S01's pooled K_t_phi is outside its runs and S03's K_t_y on a ridge (flagged): drawn
+    hollow with a "!"; the other estimates filled, no mark."""
     from sessions.fitting import feedforward_figure, flagged
 
     subs = _res()["pilot_fit"]["conditions"][0]["subjects"]
@@ -114,7 +125,7 @@ def test_the_feedforward_figure_marks_flagged_estimates():
     assert flagged({"warnings": ["K_t_y trades against the delays ..."]}, "K_t_y")
     fig = feedforward_figure(subs)
     ax_y, ax_phi = fig.get_axes()
-    for ax, marked in ((ax_y, []), (ax_phi, [0])):
+    for ax, marked in ((ax_y, [1]), (ax_phi, [0])):  # pools drawn: S01, S03, S04
         pooled = [ln for ln in ax.get_lines() if ln.get_marker() == "o"]
         hollow = [i for i, ln in enumerate(pooled) if ln.get_markerfacecolor() == "none"]
         assert hollow == marked
