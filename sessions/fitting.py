@@ -146,7 +146,9 @@ def _assemble(runs: list[FitRun], rows: list[tuple[dict | None, str | None]],
 
 def outside_runs(pooled: Mapping, runs: Sequence[Mapping]) -> dict[str, str]:
     """Each parameter whose pooled estimate lies outside the range of its converged runs'
-    own estimates, with the numbers (a pool of runs that agree should land among them; one
+    own estimates by more than its standard error (a pooled least-squares estimate is a
+    matrix-weighted mean of the runs', which may fall a little outside their range along
+    a correlated direction), with the numbers (a pool of runs that agree should land among them; one
     outside, as S01's K_t_phi 0.58 against runs -0.12..0.17, marks a ridge the pool
     resolved differently from every run, or a local minimum). Fixed parameters and
     fewer than two converged runs: nothing to compare."""
@@ -161,8 +163,10 @@ def outside_runs(pooled: Mapping, runs: Sequence[Mapping]) -> dict[str, str]:
             continue
         v = pooled["params"][k]
         lo, hi = min(p[k] for p in own), max(p[k] for p in own)
-        if not lo - 1e-9 <= v <= hi + 1e-9:
-            out[k] = f"{k} {v:.3f} (runs {lo:.3f}..{hi:.3f})"
+        se = (pooled.get("stderr") or {}).get(k) or 0.0
+        if not lo - se - 1e-9 <= v <= hi + se + 1e-9:
+            out[k] = f"{k} {v:.3f} ± {se:.3f} (runs {lo:.3f}..{hi:.3f})" if se else \
+                f"{k} {v:.3f} (runs {lo:.3f}..{hi:.3f})"
     return out
 
 

@@ -241,6 +241,13 @@ def test_a_pooled_estimate_outside_its_runs_is_flagged():
     out = SF.outside_runs(pooled, runs)
     assert out == {"K_t_phi": "K_t_phi 0.580 (runs -0.120..0.170)"}
     assert SF.outside_runs(_row({**base, "K_t_phi": 0.1}), runs) == {}
+    # just outside, within its standard error (S02 of a study: K_e_phi 2.547 against
+    # runs 2.268..2.533, s.e. 0.224): not flagged; beyond it: flagged, with the s.e.
+    near = dict(_row({**base, "K_t_phi": 0.2}), stderr=dict.fromkeys(F.NAMES, 0.05))
+    assert SF.outside_runs(near, runs) == {}
+    near["stderr"]["K_t_phi"] = 0.02
+    assert SF.outside_runs(near, runs) == {"K_t_phi": "K_t_phi 0.200 ± 0.020 (runs "
+                                                      "-0.120..0.170)"}
     assert SF.outside_runs(_row({**base, "K_t_phi": 0.58}, fixed=["K_t_phi"]), runs) == {}
     assert SF.outside_runs(pooled, runs[:1] + [_row(None, converged=False)]) == {}
     # _assemble puts it on the pooled row, beside the fit's own warnings
