@@ -23,7 +23,10 @@ def register(sub: argparse._SubParsersAction) -> None:
         "loop); closed: the whole loop simulated from f_t and f_dphi (consistent, much "
         "noisier); open: the pilot fed the recorded signals, white residual (biased). "
         "Standard errors: HAC (Newey-West) sandwich; VAF (Eq. 22) of the model simulated "
-        "from the measured inputs; the fitted Y_ft+ey against the ARX estimate.",
+        "from the measured inputs; the fitted Y_ft+ey against the ARX estimate. WARNING "
+        "lines (JSON: warnings) say when the stick touches its stop (those ticks are left "
+        "out), a parameter is at or near a bound, a feedforward gain trades against the "
+        "delays along a flat valley (JSON: ridge), or a pool lies outside its runs.",
     )
     p.add_argument("files", nargs="+", metavar="FILE", help=".lrrun run files")
     p.add_argument("--fix", action="append", default=[], metavar="NAME=VALUE",
