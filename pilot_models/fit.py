@@ -43,6 +43,14 @@ pair of whole ticks (a pattern search over the eight neighbours, each pair's con
 parameters refitted from the best so far), then profiles the criterion through it
 (``delay_profile``) and moves to a lower pair on the profile if there is one.
 
+The stop. Where the recorded stick sits at its stop, the plant clamped u: all that is
+known there is that the wanted u went past it. Those ticks are left out of the criterion
+and of the delay scan; for ``pem`` also the ticks after each that the whitening filter
+carries the left-out residual into (``settle_ticks``: it is the remnant's size, ~250 times
+the innovation's). Fitted through them, RFF seed 5 (0.29 % of its window at the stop)
+ended at omega_nms = 100 (the bound) with K_t_phi 1.99; without them, 11.2 and 0.74.
+Any contact is reported (``stop_warning``).
+
 Uncertainty. The residual is not white for ``open`` and ``closed`` (and ``pem``'s only
 approximately), so standard errors are a HAC (Newey-West, Bartlett kernel) sandwich,
 (J'J)^-1 (sum of the scores' autocovariances) (J'J)^-1, with the bandwidth of Andrews'
@@ -57,6 +65,15 @@ the criterion is nearly flat along tau_e_y and K_t_phi trades against it: the la
 error reaches u through K_e_y (T_e_y s + 1) (K_t_phi s + K_e_phi e^(-s tau_e_phi))
 e^(-s tau_e_y), whose first-order term T_e_y + K_t_phi / K_e_phi - tau_e_phi - tau_e_y
 does not tell them apart; only f_t''' (through K_t_y) excites K_t_phi on its own.
+The result's ``ridge`` (``delay_ridge``) reports that valley per delay: the pairs within
+RIDGE_LOGLIK log-likelihood units of the best, each parameter's range over them, its
+correlation with the delay and the share of its variance the delay's choice makes; where
+that share is most of a feedforward gain's variance, a warning says the data do not
+separate the two (FB seeds 0-4 pooled: K_t_phi 0.003..0.292 over tau_e_phi 0.25..0.29 s,
+64 % of its variance). The estimator itself is the likelihood's: the remnant enters at
+the stick through Eq. 20's filter, which pem's noise model represents exactly, so a
+reweighting of frequencies can only lose efficiency; what the data do not hold, no
+weighting recovers.
 
 VAF (Eq. 22) is that of the fitted model *simulated* from the measured inputs, as for ARX:
 u_hat of the pilot fed the measured e_y, phi, f_t (no noise model); ``vaf_closed_loop`` is
@@ -76,10 +93,10 @@ from pilot_models import fit_kernels as fk
 from pilot_models.blas import one_blas_thread
 from pilot_models.config import PilotConfig
 from pilot_models.fit_names import DEFAULT_METHOD, METHODS, NAMES
-from pilot_models.model_pilot import pack_pilot
+from pilot_models.model_pilot import _GAIN, pack_pilot
 from plant import channels as ch
 from plant.errors import UsageError
-from plant.helicopter import _KCY, _SMAX, disturbance_table, pack_plant
+from plant.helicopter import _KCY, _SGAIN, _SMAX, disturbance_table, pack_plant
 
 #: The noise model of ``pem``: Eq. 20's remnant filter with its omega_n, zeta_n fitted
 #: (start: the config's), within these bounds. Its whitening keeps the low frequencies
@@ -113,7 +130,10 @@ _STEPS = ((-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1))
 #: beyond (each pair's likelihood weighted by the ticks it stands for), and at most
 #: PROFILE_NFEV evaluations a pair (warm from its neighbour, they need few).
 PROFILE_DENSE = 2
-PROFILE_STRIDE = 2
+#: 3, not 2: 15 % less CPU a fit; over seeds 0-9 of the four models 37 of 40 runs and all
+#: 8 pools gave the same estimates (3 runs moved one tick), every spread/stderr ratio
+#: within 0.14 of stride 2's (scripts/fit_targets.py)
+PROFILE_STRIDE = 3
 PROFILE_NFEV = 4
 #: The delays' share of the standard errors comes from the profile of the criterion over
 #: the delay grid through the chosen pair: every n_ey of the grid at the chosen n_ephi, and
@@ -124,6 +144,12 @@ PROFILE_NFEV = 4
 PROFILE_EPHI = 6
 #: The start's feedforward gains (``FitRun.from_frames``).
 START_FEEDFORWARD = 0.5
+#: ``settle_ticks``: the whitening filter's impulse response, relative to its peak, below
+#: which a residual left out at the stop no longer reaches the kept ticks.
+SETTLE_LEVEL = 1e-6
+#: The Jacobian of ``open`` and ``pem`` from the pilot's structure
+#: (``Problem._analytic_jacobian``) instead of a simulation per column.
+ANALYTIC_JACOBIAN = True
 #: A window shorter than this is refused.
 MIN_WINDOW_S = 10.0
 #: A run whose stick sits at its stop for more than this share of the window is refused.
@@ -219,12 +245,58 @@ def check_run(run: FitRun) -> None:
     u = run.u[run.start:]
     if not np.any(u != 0.0):
         raise FitError(f"{run.name}: u is zero throughout the window: nothing to fit")
-    smax = float(run.plant[_SMAX])
-    at_stop = float(np.mean(np.abs(run.frames[run.start:, ch.STICK]) >= smax * (1 - 1e-9)))
+    at_stop = stop_share(run)
     if at_stop > MAX_AT_STOP:
         raise FitError(f"{run.name}: the stick is at its stop for {100 * at_stop:.0f} % of "
                        f"the window (more than {100 * MAX_AT_STOP:.0f} %): a linear pilot "
                        "model cannot be fitted to it")
+
+
+def stop_share(run: FitRun) -> float:
+    """The share of the window's ticks at which the stick sits at its stop (the plant
+    clamps it there: u no longer follows the linear model)."""
+    smax = float(run.plant[_SMAX])
+    return float(np.mean(np.abs(run.frames[run.start:, ch.STICK]) >= smax * (1 - 1e-9)))
+
+
+def stop_ticks(run: FitRun) -> np.ndarray:
+    """The ticks of the whole record at which the recorded stick sits at its stop."""
+    smax = float(run.plant[_SMAX])
+    return np.abs(run.frames[:, ch.STICK]) >= smax * (1 - 1e-9)
+
+
+def settle_ticks(run: FitRun) -> int:
+    """How long pem's whitening filter (at the run's start values of the noise model)
+    carries a residual on: the ticks until its impulse response is below SETTLE_LEVEL of
+    its peak. A residual left out at the stop is the remnant's size, some 250 times the
+    whitened residual's: what the filter carries of it must be that much smaller before
+    the ticks after it count again."""
+    num, den = fk.remnant_whitener(run.defaults["omega_n"], run.defaults["zeta_n"], run.dt)
+    n = int(round(5.0 / run.dt))
+    h = np.abs(fk.arma_filter(num, den, np.r_[1.0, np.zeros(n - 1)]))
+    below = np.flatnonzero(h >= SETTLE_LEVEL * h.max())
+    return int(below[-1]) if below.size else 0
+
+
+def _dilate(mask: np.ndarray, after: int) -> np.ndarray:
+    """``mask`` with the ``after`` ticks following each True set too."""
+    if after <= 0:
+        return mask.copy()
+    idx = np.flatnonzero(mask)
+    out = mask.copy()
+    for k in idx:
+        out[k: k + after + 1] = True
+    return out
+
+
+def stop_warning(name: str, share: float, ticks: int, left_out: int) -> str:
+    """The warning of a run whose stick touches its stop (any contact: before those ticks
+    were left out, one RFF run at 0.29 % of its window fitted omega_nms = 100 and K_t_phi
+    1.99, twice the spread over ten seeds)."""
+    return (f"{name}: the stick touches its stop for {100 * share:.2f} % of the window "
+            f"({ticks} ticks): the plant clamps u there, so the fit leaves out those ticks "
+            f"and what the noise model carries of them ({left_out} ticks in all); a pilot "
+            "at the stop is not the linear model")
 
 
 def check_fixed(fixed: dict[str, float], dt: float | None = None) -> dict[str, float]:
@@ -287,7 +359,22 @@ class Problem:
         self.ub = np.array([BOUNDS[k][1] for k in self.free]
                            + [NOISE_BOUNDS[k][1] for k in self.noise])
         self.u = [r.u for r in self.runs]
-        self.sizes = [r.n - r.start for r in self.runs]
+        # the ticks the recorded stick sits at its stop: their residuals (and, whitened,
+        # what the filter carries of them, ``settle_ticks``) are left out of the criterion
+        self._clamped: list[np.ndarray | None] = []
+        self._keep: list[np.ndarray | None] = []
+        for r in self.runs:
+            c = stop_ticks(r)
+            if not c.any():
+                self._clamped.append(None)
+                self._keep.append(None)
+                continue
+            settle = settle_ticks(r) if method == "pem" else 0
+            self._clamped.append(c)
+            self._keep.append(~_dilate(c, settle)[r.start:])
+        self.sizes = [r.n - r.start if k is None else int(k.sum())
+                      for r, k in zip(self.runs, self._keep)]
+        self._sig: list[tuple[np.ndarray, ...] | None] = [None] * len(self.runs)
         self.n_eval = 0
         self._filters: dict[tuple[float, float], tuple[np.ndarray, np.ndarray]] = {}
         self._groups: dict[tuple[bytes, int], list[int]] = {}
@@ -362,12 +449,101 @@ class Problem:
     def _xn(self, x: np.ndarray) -> np.ndarray:
         return self.noise_held if self.noise_held is not None else np.asarray(x[self.n_free:])
 
+    def _post(self, i: int, xn: np.ndarray, e: np.ndarray) -> np.ndarray:
+        """Run i's part of the residual vector from its raw residual ``e`` (whole record):
+        zero at the ticks its stick is at the stop, whitened, the window's kept ticks."""
+        c = self._clamped[i]
+        if c is not None:
+            e = np.where(c, 0.0, e)
+        w = self._whiten(xn, e)[self.runs[i].start:]
+        k = self._keep[i]
+        return w if k is None else w[k]
+
     def residuals(self, x: np.ndarray, n_ey: int, n_ephi: int) -> np.ndarray:
         xn = self._xn(x)
-        return np.concatenate([self._whiten(xn, e)[r.start:]
-                               for e, r in zip(self.raw(x, n_ey, n_ephi), self.runs)])
+        return np.concatenate([self._post(i, xn, e)
+                               for i, e in enumerate(self.raw(x, n_ey, n_ephi))])
+
+    def _signals(self, i: int) -> tuple[np.ndarray, ...]:
+        """Run i's e_y, e_y', e_y'', f_t'', f_t''', phi as the pilot reads them."""
+        if self._sig[i] is None:
+            fr = self.runs[i].frames
+            self._sig[i] = (fr[:, ch.E_Y], fr[:, ch.F_T_DOT] - fr[:, ch.Y_DOT],
+                            fr[:, ch.F_T_DDOT] - fr[:, ch.Y_DDOT], fr[:, ch.F_T_DDOT],
+                            fr[:, ch.F_T_DDDOT], fr[:, ch.PHI])
+        return self._sig[i]
+
+    def _analytic_jacobian(self, x: np.ndarray, n_ey: int, n_ephi: int) -> np.ndarray:
+        """The Jacobian of the pilot fed the measured signals (``open``, ``pem``) from its
+        structure: u_c is bilinear in the five gains, so its derivatives are sums of the
+        delayed signals, each filtered by H_nms (one pass of the filter over all the
+        columns); omega_nms and zeta_nms by forward differences of H_nms alone; zero where
+        the stick of the candidate is clamped. A test holds it to the forward differences
+        of whole simulations, which cost a simulation a column."""
+        xn = self._xn(x)
+        v = self.values(x)
+        dt = self.runs[0].dt
+        b, a = _nms_tf(v["omega_nms"], v["zeta_nms"], dt)
+        gains = [k for k in self.free if k not in ("omega_nms", "zeta_nms")]
+        nms = [(j, k) for j, k in enumerate(self.free) if k in ("omega_nms", "zeta_nms")]
+        jac = np.empty((sum(self.sizes), x.size))
+        o = 0
+        for i, r in enumerate(self.runs):
+            e, e1, e2, f2, f3, phi = self._signals(i)
+            kty = v["K_t_y"] / r.K_c_y_inverse
+            ktphi = v["K_t_phi"] / r.K_c_phi_inverse
+            key, tey, kephi = v["K_e_y"], v["T_e_y_s"], v["K_e_phi"]
+            n_both = n_ey + n_ephi
+            phit = kty * f2 + _delayed(key * (tey * e1 + e), n_ey)
+            phitd = kty * f3 + _delayed(key * (tey * e2 + e1), n_ey)
+            ephi_d = _delayed(phit - phi, n_ephi)
+            uc = ktphi * phitd + kephi * ephi_d
+            sens = {
+                "K_t_y": (ktphi * f3 + kephi * _delayed(f2, n_ephi)) / r.K_c_y_inverse,
+                "K_t_phi": phitd / r.K_c_phi_inverse,
+                "K_e_phi": ephi_d,
+                "K_e_y": ktphi * _delayed(tey * e2 + e1, n_ey)
+                + kephi * _delayed(tey * e1 + e, n_both),
+                "T_e_y_s": key * (ktphi * _delayed(e2, n_ey) + kephi * _delayed(e1, n_both)),
+            }
+            rows = fk.arma_filter_rows(b, a, np.ascontiguousarray([uc] + [sens[k]
+                                                                         for k in gains]))
+            gain = float(r.pilot[_GAIN])
+            smax = float(r.plant[_SMAX])
+            # d(u - u_hat) / d(x0): zero where the candidate's stick is clamped
+            scale = np.where(np.abs(rows[0] / gain) < smax, -float(r.plant[_SGAIN]) / gain,
+                             0.0)
+            cols = {k: rows[1 + g] for g, k in enumerate(gains)}
+            for j, k in nms:
+                h = 1e-7 * max(abs(x[j]), 0.1)
+                xp = x[j] + h if x[j] + h <= self.ub[j] else x[j] - h
+                om, ze = (xp, v["zeta_nms"]) if k == "omega_nms" else (v["omega_nms"], xp)
+                bp, ap = _nms_tf(om, ze, dt)
+                cols[k] = (fk.arma_filter(bp, ap, uc) - rows[0]) / (xp - x[j])
+            m = self.sizes[i]
+            for j, k in enumerate(self.free):
+                jac[o:o + m, j] = self._post(i, xn, scale * cols[k])
+            o += m
+        if x.size > self.n_free:  # the noise model's columns: refiltering the residual
+            base = self.raw(x, n_ey, n_ephi)
+            for j in range(self.n_free, x.size):
+                h = 1e-7 * max(abs(x[j]), 0.1)
+                xp = x.copy()
+                xp[j] = x[j] + h if x[j] + h <= self.ub[j] else x[j] - h
+                xnp = np.asarray(xp[self.n_free:])
+                jac[:, j] = np.concatenate([(self._post(i, xnp, e0) - self._post(i, xn, e0))
+                                            / (xp[j] - x[j]) for i, e0 in enumerate(base)])
+        return jac
 
     def jacobian(self, x: np.ndarray, n_ey: int, n_ephi: int) -> np.ndarray:
+        """The Jacobian of the residual: from the pilot's structure for ``open`` and
+        ``pem`` with the compiled backend (``_analytic_jacobian``), else by forward
+        differences (``forward_jacobian``)."""
+        if self.method != "closed" and self.backend == "compiled" and ANALYTIC_JACOBIAN:
+            return self._analytic_jacobian(x, n_ey, n_ephi)
+        return self.forward_jacobian(x, n_ey, n_ephi)
+
+    def forward_jacobian(self, x: np.ndarray, n_ey: int, n_ephi: int) -> np.ndarray:
         """Forward differences: one simulation per model parameter; the noise model's
         columns only refilter the residual."""
         xn = self._xn(x)
@@ -382,12 +558,12 @@ class Problem:
             col = []
             if j < self.n_free:
                 sims = self.simulate(xp, n_ey, n_ephi)
-                for e0, uh, u, r in zip(base, sims, self.u, self.runs):
-                    col.append(self._whiten(xn, (u - uh - e0) / step)[r.start:])
+                for i, (e0, uh, u) in enumerate(zip(base, sims, self.u)):
+                    col.append(self._post(i, xn, (u - uh - e0) / step))
             else:
                 xnp = np.asarray(xp[self.n_free:])
-                for e0, r in zip(base, self.runs):
-                    col.append(((self._whiten(xnp, e0) - self._whiten(xn, e0)) / step)[r.start:])
+                for i, e0 in enumerate(base):
+                    col.append((self._post(i, xnp, e0) - self._post(i, xn, e0)) / step)
             jac[:, j] = np.concatenate(col)
         return jac
 
@@ -407,6 +583,9 @@ class _Point:
     nfev: int
     message: str
     jac: np.ndarray | None = None
+    #: least_squares' active_mask: -1 / +1 where a bound is active (trf's iterates stay
+    #: strictly inside, so a value "at" its bound is only near it: zeta_nms 4.995 of 5)
+    active: np.ndarray | None = None
 
 
 def _solve(prob: Problem, x0: np.ndarray, n_ey: int, n_ephi: int, *,
@@ -430,10 +609,20 @@ def _solve(prob: Problem, x0: np.ndarray, n_ey: int, n_ephi: int, *,
         except ValueError as exc:  # residuals not finite at the start
             return _Point(n_ey, n_ephi, x0, math.inf, -1, 0, str(exc))
     cost = float(2.0 * r.cost) if np.isfinite(r.cost) else math.inf
-    return _Point(n_ey, n_ephi, r.x, cost, int(r.status), int(r.nfev), str(r.message), r.jac)
+    return _Point(n_ey, n_ephi, r.x, cost, int(r.status), int(r.nfev), str(r.message), r.jac,
+                  np.asarray(r.active_mask))
 
 
 # ----------------------------------------------------------------------------- start
+
+
+def _delayed(x: np.ndarray, n: int) -> np.ndarray:
+    """x delayed by n ticks, zero before (the model pilot's delay rings start empty)."""
+    if n <= 0:
+        return x
+    out = np.zeros_like(x)
+    out[n:] = x[:-n]
+    return out
 
 
 def _nms_tf(omega: float, zeta: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -515,7 +704,12 @@ def scan_delays(runs: Sequence[FitRun], values: dict[str, float], ey_range: Sequ
     for r in runs:
         sig = fk.arma_filter_rows(b, a, np.ascontiguousarray(_base_signals(r.frames)))
         sig = fk.arma_filter_rows(wn, wd, sig)
-        prep.append((sig, fk.arma_filter(wn, wd, np.ascontiguousarray(r.u)), r.start))
+        # the ticks at the stop and what the whitening carries of them left out, as the
+        # fit's criterion leaves them out (``Problem``)
+        stop = stop_ticks(r)
+        w = (~_dilate(stop, settle_ticks(r))).astype(np.float64)
+        y = fk.arma_filter(wn, wd, np.ascontiguousarray(np.where(stop, 0.0, r.u)))
+        prep.append((sig, y, w, r.start))
     ey = np.asarray(list(ey_range), dtype=int)
     ep = np.asarray(list(ephi_range), dtype=int)
     rss = np.full((ey.size, ep.size), np.nan)
@@ -527,8 +721,9 @@ def scan_delays(runs: Sequence[FitRun], values: dict[str, float], ey_range: Sequ
         g = np.zeros((7, 7))
         h = np.zeros(7)
         yy = 0.0
-        for sig, y, k0 in prep:
-            yy += fk.scan_gram(sig, y, max(k0, ey[i] + ep[j]), int(ey[i]), int(ep[j]), g, h)
+        for sig, y, w, k0 in prep:
+            yy += fk.scan_gram(sig, y, w, max(k0, ey[i] + ep[j]), int(ey[i]), int(ep[j]),
+                               g, h)
         val = math.inf
         c = np.full(7, np.nan)
         scale = np.sqrt(np.diag(g))
@@ -596,6 +791,12 @@ class FitResult:
     cov: np.ndarray | None = field(default=None, repr=False)
     free: list[str] = field(default_factory=list)
     frequency: dict | None = None
+    #: run name -> share of its window with the stick at its stop (runs that touch it)
+    stop_contact: dict[str, float] = field(default_factory=dict)
+    #: what a reader must know before trusting the numbers (stop contact, bounds, ...)
+    warnings: list[str] = field(default_factory=list)
+    #: the criterion's valley along each delay (``delay_ridge``)
+    ridge: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         d = {
@@ -608,7 +809,8 @@ class FitResult:
             "n_samples": self.n_samples, "delays_ticks": self.delays_ticks,
             "at_bounds": self.at_bounds, "hac_lags": self.hac_lags, "nfev": self.nfev,
             "evaluations": self.evaluations, "seconds": self.seconds,
-            "noise_model": self.noise_model,
+            "noise_model": self.noise_model, "stop_contact": self.stop_contact,
+            "warnings": self.warnings, "ridge": self.ridge,
         }
         if not self.converged:  # the numbers of a failed fit, marked as such
             d["failed_estimate"] = {"params": self.params, "vaf": self.vaf}
@@ -849,6 +1051,85 @@ def delay_spread(lines: Sequence[Sequence[_Point]], n: int, n_free: int, dt: flo
     return var, sd.get(0), sd.get(1)
 
 
+#: ``delay_ridge``: the pairs of a profile line within this many log-likelihood units of
+#: its best (2: about a 95 % interval of one parameter) bound the valley it reports.
+RIDGE_LOGLIK = 2.0
+#: ``delay_ridge`` warns for a parameter when its delay share of the variance exceeds
+#: this fraction of the whole: its value is then mostly where the valley is lowest.
+RIDGE_SHARE = 0.5
+
+
+def delay_ridge(lines: Sequence[Sequence[_Point]], n: int, free: Sequence[str], dt: float,
+                sandwich_var: np.ndarray) -> dict:
+    """What the criterion's valley along each delay (the profile lines of
+    ``delay_profile``) does to the continuous parameters: per delay, the interval of its
+    pairs within RIDGE_LOGLIK log-likelihood units of the line's best, each parameter's
+    range over those pairs, the likelihood-weighted correlation of each parameter with
+    the delay along the line, and each parameter's share of its variance that the delay's
+    choice contributes (against ``sandwich_var``, the variance at fixed delays)."""
+    out: dict = {}
+    for line in lines:
+        pts = [p for p in line if math.isfinite(p.cost) and p.cost > 0]
+        if len(pts) < 3:
+            continue
+        ny = np.array([p.n_ey for p in pts]) * dt
+        nphi = np.array([p.n_ephi for p in pts]) * dt
+        key = "tau_e_y_s" if np.ptp(ny) > 0 else "tau_e_phi_s"
+        d = ny if key == "tau_e_y_s" else nphi
+        ll = 0.5 * n * (np.log([p.cost for p in pts]) - math.log(min(p.cost for p in pts)))
+        edges = np.concatenate([[d[0]], (d[1:] + d[:-1]) / 2, [d[-1]]])
+        w = np.maximum(np.diff(edges), 0.5 * dt) * np.exp(-ll)
+        w /= w.sum()
+        x = np.array([p.x[: len(free)] for p in pts])
+        near = ll <= RIDGE_LOGLIK
+        dm = d - w @ d
+        xm = x - w @ x
+        var_d = float(w @ dm**2)
+        var_x = w @ xm**2
+        cov = w @ (xm * dm[:, None])
+        corr = np.where((var_x > 0) & (var_d > 0), cov / np.sqrt(np.maximum(var_x * var_d,
+                                                                             1e-300)), 0.0)
+        share = var_x / np.maximum(var_x + sandwich_var, 1e-300)
+        out[key] = {
+            "interval_s": [float(d[near].min()), float(d[near].max())],
+            "range": {k: [float(x[near, i].min()), float(x[near, i].max())]
+                      for i, k in enumerate(free)},
+            "correlation": {k: float(c) for k, c in zip(free, corr)},
+            "delay_share": {k: float(v) for k, v in zip(free, share)},
+        }
+    return out
+
+
+#: The parameters ``ridge_warnings`` speaks for: the paper's question (every parameter's
+#: ridge numbers are in the result's ``ridge``).
+RIDGE_WARN = ("K_t_y", "K_t_phi")
+
+
+def ridge_warnings(ridge: dict) -> list[str]:
+    """A warning for each feedforward gain whose uncertainty is mostly the choice of a
+    delay along a flat valley of the criterion (``delay_ridge``), with the numbers: the
+    data do not separate the gain from that delay."""
+    out = []
+    for k in RIDGE_WARN:
+        parts = []
+        for delay, r in ridge.items():
+            share = r["delay_share"].get(k)
+            if share is None or share <= RIDGE_SHARE:
+                continue
+            lo_d, hi_d = r["interval_s"]
+            lo, hi = r["range"][k]
+            parts.append(f"over {delay} {lo_d:.2f}..{hi_d:.2f} s it runs {lo:.3f}..{hi:.3f} "
+                         f"(correlation {r['correlation'][k]:+.2f}; {100 * share:.0f} % of "
+                         "its variance)")
+        if parts:
+            out.append(f"{k} trades against the delays along a flat valley of the criterion "
+                       f"(pairs within {RIDGE_LOGLIK:g} log-likelihood units of the best): "
+                       + "; ".join(parts) + ": these data do not separate them, so its value "
+                       "is where the valley happens to be lowest; read it with its standard "
+                       "error")
+    return out
+
+
 def _result(prob: Problem, pt: _Point, seconds: float, nfev: int, evals: int,
             lines: Sequence[Sequence[_Point]] = ()) -> FitResult:
     runs = prob.runs
@@ -865,6 +1146,7 @@ def _result(prob: Problem, pt: _Point, seconds: float, nfev: int, evals: int,
     stderr: dict[str, float | None] = dict.fromkeys(NAMES)
     cov = None
     lags = 0
+    ridge: dict = {}
     if converged and pt.jac is not None:
         resid = prob.residuals(pt.x, pt.n_ey, pt.n_ephi)
         jac = np.asarray(pt.jac)
@@ -880,6 +1162,7 @@ def _result(prob: Problem, pt: _Point, seconds: float, nfev: int, evals: int,
         # the delays are chosen, not known: add the spread of the estimates along the
         # criterion's profile over the delay grid, weighted by likelihood (``delay_spread``)
         spread = delay_spread(lines, sum(prob.sizes), prob.n_free, r0.dt)
+        ridge = delay_ridge(lines, sum(prob.sizes), prob.free, r0.dt, se**2)
         if spread is not None:
             se = np.sqrt(se**2 + spread[0])
             for k, s in zip(("tau_e_y_s", "tau_e_phi_s"), spread[1:]):
@@ -887,14 +1170,40 @@ def _result(prob: Problem, pt: _Point, seconds: float, nfev: int, evals: int,
                     stderr[k] = s
         for k, s in zip(prob.free, se):
             stderr[k] = float(s)
-    at_bounds = [k for k, x in zip(prob.free, pt.x)
-                 if np.isclose(x, BOUNDS[k][0]) or np.isclose(x, BOUNDS[k][1])]
+    active = pt.active if pt.active is not None else np.zeros(pt.x.size)
+    at_bounds = []
+    near_bounds = []  # within one standard error of a bound, not at it
+    for k, x, act in zip(prob.free, pt.x, active):
+        lo, hi = BOUNDS[k]
+        if act != 0 or np.isclose(x, lo) or np.isclose(x, hi):
+            at_bounds.append(k)
+        elif stderr.get(k) is not None and min(x - lo, hi - x) < stderr[k]:
+            near_bounds.append(k)
     ey_max = r0.ticks(DELAY_MAX_S["tau_e_y_s"])
     ep_max = r0.ticks(DELAY_MAX_S["tau_e_phi_s"])
     if "tau_e_y_s" not in prob.fixed and pt.n_ey == ey_max:
         at_bounds.append("tau_e_y_s")
     if "tau_e_phi_s" not in prob.fixed and pt.n_ephi in (0, ep_max):
         at_bounds.append("tau_e_phi_s")
+    warnings = []
+    stop_contact = {}
+    for r, size in zip(runs, prob.sizes):
+        share = stop_share(r)
+        if share > 0.0:
+            stop_contact[r.name] = share
+            warnings.append(stop_warning(r.name, share, int(round(share * (r.n - r.start))),
+                                         r.n - r.start - size))
+    for k in at_bounds:
+        warnings.append(f"{k} = {params[k]:.4g} is at the bound of its search range: the "
+                        "criterion is lowest there, not at a minimum inside it (the value "
+                        "and its standard error are not an estimate)")
+    for k in near_bounds:
+        b = min(BOUNDS[k], key=lambda v: abs(v - params[k]))
+        warnings.append(f"{k} = {params[k]:.4g} is within one standard error "
+                        f"({stderr[k]:.3g}) of the bound {b:g} of its search range: the bound, "
+                        "not the data, limits it")
+    at_bounds = at_bounds + near_bounds
+    warnings.extend(ridge_warnings(ridge))
     # VAF of the model simulated from the measured inputs, and of the whole loop
     sim_prob = Problem(runs, "open", {})
     x_full = np.array([v[k] for k in CONTINUOUS])
@@ -908,7 +1217,8 @@ def _result(prob: Problem, pt: _Point, seconds: float, nfev: int, evals: int,
         delays_ticks={"tau_e_y_s": pt.n_ey, "tau_e_phi_s": pt.n_ephi}, at_bounds=at_bounds,
         hac_lags=lags, nfev=nfev, evaluations=evals, seconds=seconds,
         noise_model={k: float(a) for k, a in zip(prob.noise, pt.x[prob.n_free:])},
-        cov=cov, free=list(prob.free),
+        cov=cov, free=list(prob.free), stop_contact=stop_contact, warnings=warnings,
+        ridge=ridge,
     )
 
 
@@ -1123,5 +1433,5 @@ __all__ = [
     "BAND", "BOUNDS", "CONTINUOUS", "DEFAULT_METHOD", "FitError", "FitResult",
     "FitRun", "METHODS", "MIN_WINDOW_S", "NAMES", "Problem", "ScanResult", "arx_comparison",
     "bench_fit", "check_fixed", "check_run", "compare_methods", "fit", "hac_covariance",
-    "NOISE", "model_runs", "truth_of", "parameters_of", "scan_delays",
+    "NOISE", "model_runs", "truth_of", "parameters_of", "scan_delays", "stop_share",
 ]

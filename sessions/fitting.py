@@ -136,7 +136,48 @@ def _assemble(runs: list[FitRun], rows: list[tuple[dict | None, str | None]],
         out["pooled"] = dict(rows[-1][0] if len(runs) > 1 else out["runs"][0])
         out["pooled"]["file"] = None
         out["pooled"]["n_runs"] = len(runs)
+        if len(runs) > 1:
+            outside = outside_runs(out["pooled"], out["runs"])
+            out["pooled"]["outside_runs"] = sorted(outside)
+            out["pooled"]["warnings"] = list(out["pooled"].get("warnings") or []) + \
+                outside_warning(outside, sum(1 for r in out["runs"] if r.get("converged")))
     return out
+
+
+def outside_runs(pooled: Mapping, runs: Sequence[Mapping]) -> dict[str, str]:
+    """Each parameter whose pooled estimate lies outside the range of its converged runs'
+    own estimates by more than its standard error (a pooled least-squares estimate is a
+    matrix-weighted mean of the runs', which may fall a little outside their range along
+    a correlated direction), with the numbers (a pool of runs that agree should land among them; one
+    outside, as S01's K_t_phi 0.58 against runs -0.12..0.17, marks a ridge the pool
+    resolved differently from every run, or a local minimum). Fixed parameters and
+    fewer than two converged runs: nothing to compare."""
+    if not pooled.get("converged") or not pooled.get("params"):
+        return {}
+    own = [r["params"] for r in runs if r.get("converged") and r.get("params")]
+    if len(own) < 2:
+        return {}
+    out = {}
+    for k in NAMES:
+        if k in (pooled.get("fixed") or []):
+            continue
+        v = pooled["params"][k]
+        lo, hi = min(p[k] for p in own), max(p[k] for p in own)
+        se = (pooled.get("stderr") or {}).get(k) or 0.0
+        if not lo - se - 1e-9 <= v <= hi + se + 1e-9:
+            out[k] = f"{k} {v:.3f} ± {se:.3f} (runs {lo:.3f}..{hi:.3f})" if se else \
+                f"{k} {v:.3f} (runs {lo:.3f}..{hi:.3f})"
+    return out
+
+
+def outside_warning(outside: Mapping[str, str], n_runs: int) -> list[str]:
+    """The one warning of ``outside_runs``' parameters (none: no warning)."""
+    if not outside:
+        return []
+    return [f"pooled estimates outside their {n_runs} runs' own estimates: "
+            + ", ".join(outside.values()) + ": a ridge the pool resolves differently from "
+            "each run, runs that are not of one pilot, or a local minimum; do not read the "
+            "pool as their summary"]
 
 
 def fit_files(paths: Sequence[str | Path | FitRun], method: str = DEFAULT_METHOD,
@@ -311,12 +352,20 @@ def analysis_fits(signals, res: Mapping, method: str = DEFAULT_METHOD, *,
     return out
 
 
+def flagged(row: Mapping, key: str) -> bool:
+    """Whether a warning of fit ``row`` concerns parameter ``key``: at or near a bound,
+    a pool outside its runs there, or its ridge with the delays."""
+    return (key in (row.get("at_bounds") or []) or key in (row.get("outside_runs") or [])
+            or any(w.startswith(f"{key} ") for w in row.get("warnings") or []))
+
+
 def feedforward_figure(subjects: Sequence[Mapping] | Mapping[str, Mapping], z: float = 1.96):
     """K_t_y and K_t_phi per subject (the pooled fit of each subject's measurement runs)
     with +-z standard errors, and each run's estimate as a small dot; dashed lines at
     Table 1's values 0 and 1.
     ``subjects``: ``fit_subject`` results, or a mapping name -> result. A subject whose fit
-    did not converge is drawn as a grey cross at 0 with "n.c." and no error bar."""
+    did not converge is drawn as a grey cross at 0 with "n.c." and no error bar; an
+    estimate a warning concerns (``flagged``) is drawn hollow with a "!"."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -341,7 +390,12 @@ def feedforward_figure(subjects: Sequence[Mapping] | Mapping[str, Mapping], z: f
                 v = pooled["params"][key]
                 se = (pooled.get("stderr") or {}).get(key)
                 err = z * se if se is not None and math.isfinite(se) else None
-                ax.errorbar(i, v, yerr=err, fmt="o", color="C3", capsize=4, ms=6)
+                doubt = flagged(pooled, key)
+                ax.errorbar(i, v, yerr=err, fmt="o", color="C3", capsize=4, ms=6,
+                            mfc="none" if doubt else "C3")
+                if doubt:  # a warning concerns this estimate: hollow, with a "!"
+                    ax.annotate("!", (i, v), textcoords="offset points", xytext=(6, 2),
+                                fontsize=10, color="C3", fontweight="bold")
             else:
                 ax.plot(i, 0.0, "x", color="0.5", ms=8)
                 ax.annotate("n.c.", (i, 0.0), textcoords="offset points", xytext=(4, 4),
@@ -358,5 +412,8 @@ def feedforward_figure(subjects: Sequence[Mapping] | Mapping[str, Mapping], z: f
 
 __all__ = [
     "NEEDED", "WORKERS", "analysis_fits", "feedforward_figure", "fit_files", "fit_subject",
-    "fit_subjects", "load_fit_run", "parse_fix", "result_row", "subject_name",
+    "flagged",
+    "fit_subjects", "load_fit_run", "outside_runs", "outside_warning", "parse_fix",
+    "result_row",
+    "subject_name",
 ]

@@ -305,3 +305,97 @@ def test_delay_errors_come_from_the_profile_over_the_whole_delay_grid(cfg):
     assert sd_tau > 3 * run.dt  # the valley is wide: several ticks
     assert res.stderr["tau_e_y_s"] == pytest.approx(sd_tau, rel=0.3)
     assert res.stderr["K_t_phi"] >= 0.9 * sd_ktp
+
+
+def test_a_run_touching_its_stop_is_fitted_with_a_warning(cfg):
+    """RFF seed 5 (60 s with remnant, the samples of ``lrsim headless --pilot RFF --seed
+    5``): its stick touches the stop for 0.29 % of the window, too little to refuse, enough
+    to double the spread of its estimates over seeds: the fit says so, with the share."""
+    run = F.model_runs(cfg, "RFF", [5])[0]
+    share = F.stop_share(run)
+    smax = cfg.stick.max_deflection_rad
+    ticks = int(np.sum(np.abs(run.frames[run.start:, ch.STICK]) >= smax * (1 - 1e-9)))
+    assert 0 < ticks and share == pytest.approx(ticks / (run.n - run.start))
+    assert share < F.MAX_AT_STOP
+    res = F.fit(run)
+    assert res.converged
+    assert res.stop_contact == {run.name: share}
+    assert any(f"touches its stop for {100 * share:.2f} %" in w and f"({ticks} ticks)" in w
+               for w in res.warnings), res.warnings
+    assert res.to_dict()["warnings"] == res.warnings
+    clean = F.model_runs(cfg, "RFF", [0], duration_s=20.0)[0]
+    assert F.stop_share(clean) == 0.0
+
+
+def test_a_parameter_at_its_bound_is_warned(cfg, monkeypatch):
+    """omega_nms's upper bound below the truth (12 rad/s): the fit ends at the bound, and
+    the result says it is the bound, not an estimate."""
+    monkeypatch.setitem(F.BOUNDS, "omega_nms", (1.0, 9.0))
+    run = F.FitRun.from_frames(simulate(cfg, "LFF", remnant=False, duration_s=20.0), cfg)
+    res = F.fit(run)
+    assert res.params["omega_nms"] == pytest.approx(9.0)
+    assert "omega_nms" in res.at_bounds
+    assert any(w.startswith("omega_nms = 9 is at the bound") for w in res.warnings)
+
+
+def test_the_ticks_at_the_stop_are_left_out_of_the_criterion(cfg):
+    """RFF seed 5 touches its stop for 16 ticks: pem's residual leaves out those and the
+    whitening filter's settling ticks after each (``settle_ticks``), the delay scan too.
+    Fitted through them the run ended at omega_nms = 100 (the bound) and K_t_phi 1.99;
+    without them it lands near Table 1's RFF set."""
+    run = F.model_runs(cfg, "RFF", [5])[0]
+    stop = F.stop_ticks(run)
+    settle = F.settle_ticks(run)
+    assert stop.sum() == 16 and 5 <= settle <= 30
+    prob = F.Problem([run], "pem", {})
+    left_out = F._dilate(stop, settle)[run.start:]
+    assert prob.sizes == [run.n - run.start - int(left_out.sum())]
+    x = prob.start_vector({**run.defaults, **F.truth_of(cfg, "RFF")})
+    # the residual is the kept ticks of the whitened raw residual zeroed at the stop
+    from pilot_models import fit_kernels as fk
+
+    raw = np.where(stop, 0.0, prob.raw(x, 10, 25)[0])
+    num, den = fk.remnant_whitener(run.defaults["omega_n"], run.defaults["zeta_n"], run.dt)
+    want = fk.arma_filter(num, den, raw)[run.start:][~left_out]
+    np.testing.assert_allclose(prob.residuals(x, 10, 25), want, rtol=0, atol=1e-15)
+    # at the truth, no whitened residual after the stop stands out of the white rest
+    e = prob.residuals(x, 10, 25)
+    assert np.max(np.abs(e)) < 6 * e.std()
+    res = F.fit(run)
+    assert res.converged and "omega_nms" not in res.at_bounds
+    assert res.params["omega_nms"] == pytest.approx(12.0, abs=2.0)
+    assert abs(res.params["K_t_phi"] - 1.0) < 2 * res.stderr["K_t_phi"]
+    assert f"({int(left_out.sum())} ticks in all)" in " ".join(res.warnings)
+
+
+@pytest.mark.parametrize("method", ["pem", "open"])
+def test_the_analytic_jacobian_is_the_forward_differences(cfg, method):
+    """``Problem.jacobian`` from the pilot's structure against forward differences of whole
+    simulations (the definition), away from the truth, with parameters fixed or free, a
+    run whose stick touches its stop included (its ticks left out alike)."""
+    for model, seed, fixed in (("RLFF", 0, {}), ("RFF", 5, {}),
+                               ("FB", 1, {"omega_nms": 12.0, "K_t_phi": 0.3})):
+        run = F.model_runs(cfg, model, [seed], duration_s=None if seed == 5 else 20.0)[0]
+        prob = F.Problem([run], method, fixed)
+        x = prob.start_vector({**run.defaults, **F.truth_of(cfg, model), "K_t_y": 0.6,
+                               "K_e_y": 0.2, "T_e_y_s": 0.8})
+        ja = prob.jacobian(x, 10, 25)
+        jf = prob.forward_jacobian(x, 10, 25)
+        assert ja.shape == jf.shape == (sum(prob.sizes), x.size)
+        scale = np.abs(jf).max(axis=0)
+        assert np.all(scale > 0)
+        assert np.max(np.abs(ja - jf) / scale) < 5e-4, (model, method)
+
+
+def test_a_parameter_near_its_bound_is_warned(cfg):
+    """LFF seed 22 fits H_nms as an overdamped lag: zeta_nms 4.999 (bound 5) with a
+    standard error of ~30, omega_nms 63 +- 400 (bound 100): least_squares keeps its
+    iterates strictly inside the bounds, so neither is "at" them; within one standard
+    error of a bound, both are flagged (they passed silently before)."""
+    res = F.fit(F.model_runs(cfg, "LFF", [22])[0])
+    assert res.params["zeta_nms"] > 4.99 and res.stderr["zeta_nms"] > 1.0
+    assert {"omega_nms", "zeta_nms"} <= set(res.at_bounds)
+    assert any(w.startswith("zeta_nms = 4.999 is within one standard error") and
+               "of the bound 5 " in w for w in res.warnings), res.warnings
+    # a plain run: nothing near a bound
+    assert F.fit(F.model_runs(cfg, "RLFF", [0])[0]).at_bounds == []
