@@ -70,10 +70,15 @@ def judge(timing: dict, q: Quality, *, ticks: int, motion: bool = False) -> dict
         # what it shows, so the rule for a subject's display does not apply
         reasons.append(f"display not judged: a replay at {speed:g}x real time "
                        f"({fps:.1f} frames a second)")
-    elif fps is not None and q.display_fallback != "ok" and not fps >= q.display_min_fps:
-        say(q.display_fallback, f"the display presented {fps:.1f} frames a second "
+    elif fps is not None and q.display_fallback != "ok" and not fps >= q.display_min_fps * min(
+            speed, 1.0):
+        # slower than real time (a replay at 0.25x) the loop hands over only rate x speed
+        # frames a second: the same share of them is asked for, not 50 of 25
+        limit = q.display_min_fps * min(speed, 1.0)
+        at = f" at {speed:g}x real time" if speed < 1.0 else ""
+        say(q.display_fallback, f"the display presented {fps:.1f} frames a second{at} "
                                 f"({timing.get('frames_presented')} frames; limit "
-                                f"{q.display_min_fps:g})")
+                                f"{limit:g})")
     if motion and q.motion_lost != "ok":
         if not timing.get("motion_connected"):
             say(q.motion_lost, "the motion bridge was not connected")

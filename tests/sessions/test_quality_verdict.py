@@ -140,3 +140,17 @@ def test_a_replay_faster_than_real_time_is_not_judged_by_the_display_rule(speed,
     # the ticks are judged at any speed
     late = judge({**rec, "late_ticks": 1, "lateness_max_ms": 2.4}, Q, ticks=2000)
     assert late["verdict"] == "degraded"
+
+
+@pytest.mark.parametrize("speed, fps, verdict", [(0.25, 24.0, "ok"), (0.25, 10.0, "degraded"),
+                                                 (0.5, 26.0, "ok"), (0.5, 20.0, "degraded")])
+def test_a_replay_slower_than_real_time_is_asked_for_its_share_of_frames(speed, fps, verdict):
+    """At 0.25x the loop hands the display 25 frames a second: 24 presented is as good as 96
+    of 100 at real time, not a display below 50; 10 (40 %) is below the rule's share."""
+    v = judge({**CLEAN, "frames_presented": int(fps * 10), "frames_presented_per_s": fps,
+               "speed": speed}, Q, ticks=1000)
+    assert v["verdict"] == verdict, v
+    if verdict == "degraded":
+        assert v["verdict_reasons"] == [
+            f"degraded: the display presented {fps:.1f} frames a second at {speed:g}x real time "
+            f"({int(fps * 10)} frames; limit {50 * speed:g})"]
