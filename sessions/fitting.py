@@ -369,11 +369,11 @@ def feedforward_figure(subjects: Sequence[Mapping] | Mapping[str, Mapping], z: f
     import matplotlib
 
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from sessions.report import subplots
 
     items = list(subjects.items()) if isinstance(subjects, Mapping) else \
         [(s.get("subject", f"S{i + 1}"), s) for i, s in enumerate(subjects)]
-    fig, axes = plt.subplots(1, 2, figsize=(9, 3.8), sharex=True)
+    fig, axes = subplots(1, 2, figsize=(9, 3.8), sharex=True)
     x = np.arange(len(items))
     for ax, key, label in ((axes[0], "K_t_y", "K_t_y (lateral feedforward)"),
                            (axes[1], "K_t_phi", "K_t_phi (roll feedforward)")):

@@ -782,14 +782,22 @@ def _colour(i: int) -> str:
     return f"C{i % 10}"
 
 
+def subplots(*grid: int, figsize=None, layout=None, **kw):
+    """``plt.subplots`` without pyplot: a ``Figure`` nobody keeps, so a study of many
+    conditions (6 figures each) does not pile up pyplot's figures, nor its "more than 20
+    figures" warning on the experimenter's terminal; garbage once its PNG is written."""
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=figsize, layout=layout)
+    return fig, fig.subplots(*grid, **kw)
+
+
 def _fig13(res: dict):
     """Every run of every subject, in the order flown (x: the subject's run count): training
     open circles, measurement filled, left-out or incomplete runs crosses."""
-    import matplotlib.pyplot as plt
-
     runs = res["runs"]
     sids = res.get("subject_ids") or _ordered(r.get("subject", NO_SUBJECT) for r in runs)
-    fig, ax = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
+    fig, ax = subplots(2, 1, figsize=(9, 6), sharex=True)
     for si, s in enumerate(sids):
         rs = [r for r in runs if r.get("subject", NO_SUBJECT) == s]
         x = np.arange(1, len(rs) + 1)
@@ -836,8 +844,6 @@ def _fig13(res: dict):
 
 
 def _group_figures(g: dict, onsets: Sequence[float]) -> dict:
-    import matplotlib.pyplot as plt
-
     figs: dict[str, Any] = {}
     if "fig14" not in g:
         return figs
@@ -846,7 +852,7 @@ def _group_figures(g: dict, onsets: Sequence[float]) -> dict:
     sids = list(subj)
     colour = {s: _colour(i) for i, s in enumerate(sids)}
     t = np.array(f14["t"])
-    fig, axes = plt.subplots(len(sids), 1, figsize=(9, 1.2 + 2.0 * len(sids)), sharex=True,
+    fig, axes = subplots(len(sids), 1, figsize=(9, 1.2 + 2.0 * len(sids)), sharex=True,
                              squeeze=False)
     for a, s in zip(axes[:, 0], sids):
         for name in subj[s]["runs"]:
@@ -865,7 +871,7 @@ def _group_figures(g: dict, onsets: Sequence[float]) -> dict:
     o = g["order"]
     path = o["paper"]["path"]
     tab = o["table"]
-    fig, a = plt.subplots(figsize=(9, 3.8))
+    fig, a = subplots(figsize=(9, 3.8))
     na_v, nb_v = tab["na_values"], tab["nb_values"]
     px = [s["n_params"] for s in path]
     cells = [(na_v.index(s["na"]), nb_v.index(s["nb"])) for s in path]
@@ -905,7 +911,7 @@ def _group_figures(g: dict, onsets: Sequence[float]) -> dict:
     figs["fig15"] = fig
 
     fits = g["fits"]
-    fig, a = plt.subplots(figsize=(9, 3.6))
+    fig, a = subplots(figsize=(9, 3.6))
     v = [f["vaf"] if f["vaf"] is not None else np.nan for f in fits]
     x, gap, prev = [], 0, None
     for k, f in enumerate(fits):  # a gap between subjects
@@ -942,7 +948,9 @@ def _group_figures(g: dict, onsets: Sequence[float]) -> dict:
     subj_frf = fr.get("subjects") or {NO_SUBJECT: fr["mean"]}
     cols = min(len(sids), 2)
     rows = -(-len(sids) // cols)
-    fig = plt.figure(figsize=(9 if cols > 1 else 8, 5.0 * rows), layout="constrained")
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(9 if cols > 1 else 8, 5.0 * rows), layout="constrained")
     outer = fig.add_gridspec(rows, cols, hspace=0.08)
     for k, s in enumerate(sids):
         inner = outer[k // cols, k % cols].subgridspec(2, 1, hspace=0.0)
@@ -965,7 +973,7 @@ def _group_figures(g: dict, onsets: Sequence[float]) -> dict:
                  f"(grey: {BAND[0]}-{BAND[1]} rad/s)", fontsize=10)
     figs["fig17"] = fig
 
-    fig, ax = plt.subplots(2, 1, figsize=(9, 6.5), sharex=True)
+    fig, ax = subplots(2, 1, figsize=(9, 6.5), sharex=True)
     for s in sids:
         gid = "mean" if len(sids) == 1 else f"mean:{s}"
         near = g["subjects"].get(s, {}).get("nearest_model")
@@ -1055,8 +1063,6 @@ def write_report(res: dict, out: str | Path, title: str = "lrsim analysis", *,
 
 
 def _write_report_files(res: dict, d: Path, title: str) -> dict[str, Path]:
-    import matplotlib.pyplot as plt
-
     figs = make_figures(res)
     paths = {"json": d / "analysis.json", "html": d / "report.html"}
     paths["json"].write_text(json.dumps(_clean(res)), encoding="utf-8")
@@ -1160,8 +1166,6 @@ def _write_report_files(res: dict, d: Path, title: str) -> dict[str, Path]:
                 wr.writerows(zip(fr["w"], *[s[1] for s in series]))
     paths.update(_pilot_fit_csv(res, d))
     paths["html"].write_text(_page(res, figs, title, groups), encoding="utf-8")
-    for fig in figs.values():
-        plt.close(fig)
     return paths
 
 
