@@ -1018,6 +1018,25 @@ def delay_profile(prob: Problem, best: _Point, cache: dict[tuple[int, int], _Poi
     return lines
 
 
+
+def _line_weights(line: Sequence[_Point], n: int, dt: float, min_points: int):
+    """One profile line's finite pairs, which delay varies along it (0: tau_e_y, 1:
+    tau_e_phi), that delay (s), each pair's log-likelihood below the best (N/2 ln(c/c_min))
+    and its weight: the likelihood times the ticks it stands for (half way to its
+    neighbours, the profile's stride), summing to 1; None with fewer than ``min_points``."""
+    pts = [p for p in line if math.isfinite(p.cost) and p.cost > 0]
+    if len(pts) < min_points:
+        return None
+    ny = np.array([p.n_ey for p in pts]) * dt
+    nphi = np.array([p.n_ephi for p in pts]) * dt
+    axis = 0 if np.ptp(ny) > 0 else 1
+    d = ny if axis == 0 else nphi
+    logc = np.log([p.cost for p in pts])
+    ll = 0.5 * n * (logc - logc.min())
+    edges = np.concatenate([[d[0]], (d[1:] + d[:-1]) / 2, [d[-1]]])
+    w = np.maximum(np.diff(edges), 0.5 * dt) * np.exp(-ll)
+    return pts, axis, d, ll, w / w.sum()
+
 def delay_spread(lines: Sequence[Sequence[_Point]], n: int, n_free: int, dt: float
                  ) -> tuple[np.ndarray, float | None, float | None] | None:
     """The spread that the choice of delays adds, from the profile lines of
@@ -1030,19 +1049,10 @@ def delay_spread(lines: Sequence[Sequence[_Point]], n: int, n_free: int, dt: flo
     var = np.zeros(n_free)
     sd: dict[int, float] = {}
     for line in lines:
-        pts = [p for p in line if math.isfinite(p.cost) and p.cost > 0]
-        if len(pts) < 2:
+        got = _line_weights(line, n, dt, 2)
+        if got is None:
             continue
-        ny = np.array([p.n_ey for p in pts]) * dt
-        nphi = np.array([p.n_ephi for p in pts]) * dt
-        axis = 0 if np.ptp(ny) > 0 else 1
-        d = ny if axis == 0 else nphi
-        # each pair stands for the ticks half way to its neighbours (the profile's stride)
-        edges = np.concatenate([[d[0]], (d[1:] + d[:-1]) / 2, [d[-1]]])
-        width = np.maximum(np.diff(edges), 0.5 * dt)
-        logc = np.log([p.cost for p in pts])
-        w = width * np.exp(-0.5 * n * (logc - logc.min()))
-        w /= w.sum()
+        pts, axis, d, _, w = got
         x = np.array([p.x[:n_free] for p in pts])
         var += w @ (x - w @ x) ** 2
         sd[axis] = float(np.sqrt(w @ (d - w @ d) ** 2))
@@ -1069,17 +1079,11 @@ def delay_ridge(lines: Sequence[Sequence[_Point]], n: int, free: Sequence[str], 
     choice contributes (against ``sandwich_var``, the variance at fixed delays)."""
     out: dict = {}
     for line in lines:
-        pts = [p for p in line if math.isfinite(p.cost) and p.cost > 0]
-        if len(pts) < 3:
+        got = _line_weights(line, n, dt, 3)
+        if got is None:
             continue
-        ny = np.array([p.n_ey for p in pts]) * dt
-        nphi = np.array([p.n_ephi for p in pts]) * dt
-        key = "tau_e_y_s" if np.ptp(ny) > 0 else "tau_e_phi_s"
-        d = ny if key == "tau_e_y_s" else nphi
-        ll = 0.5 * n * (np.log([p.cost for p in pts]) - math.log(min(p.cost for p in pts)))
-        edges = np.concatenate([[d[0]], (d[1:] + d[:-1]) / 2, [d[-1]]])
-        w = np.maximum(np.diff(edges), 0.5 * dt) * np.exp(-ll)
-        w /= w.sum()
+        pts, axis, d, ll, w = got
+        key = "tau_e_y_s" if axis == 0 else "tau_e_phi_s"
         x = np.array([p.x[: len(free)] for p in pts])
         near = ll <= RIDGE_LOGLIK
         dm = d - w @ d

@@ -16,21 +16,15 @@ import textwrap
 import time
 from pathlib import Path
 
-from motion_setup import ENV, PY, ROOT, Bridge
+from motion_setup import BRIDGE_YAML, ENV, PY, ROOT, Bridge
 
 from io_devices.bridge_log import read_log, stream_silences
 
-# the default stale gap; a wider age limit than the default 50 ms (a loaded CI machine); fast
-# lateral limits so that engaging from neutral takes about 2 s
-YAML = """\
-bridge:
-  stale_ms: 100.0
-  max_age_ms: 250.0
-  engage_velocity_fraction: 1.0
-  lateral: {position: 4.5, velocity: 3.0, acceleration: 4.0}
-  monitor:
-    lateral: {position: 4.65, velocity: 3.5, acceleration: 5.0, following_error: 0.3}
-"""
+# the shared test bridge (motion_setup: a wider age limit than the default 50 ms for a loaded
+# CI machine, fast lateral limits so that engaging from neutral takes about 2 s), but at the
+# default stale gap, 100 ms: the silence this test is about
+YAML = BRIDGE_YAML.replace("stale_ms: 300.0", "stale_ms: 100.0")
+assert "stale_ms: 100.0" in YAML
 
 
 def hold_the_interpreter(seconds: float) -> float:
