@@ -62,9 +62,9 @@ def test_no_status_stream_means_no_run_and_names_where_it_asked(tmp_path, capsys
 def test_with_curve_only_a_simulator_with_an_allowed_key_hears_the_state(tmp_path):
     keys = make_keys(str(tmp_path / "keys"))
     sport = free_port()
+    ctx = zmq.Context()  # before the bridge: nothing between its start and the try
     b = Bridge(tmp_path, "--platform", "null", "--curve", str(tmp_path / "keys"), "--status",
                f"tcp://127.0.0.1:{sport}")
-    ctx = zmq.Context()
     try:
         pub, sec = zmq.auth.load_certificate(keys["client_secret"])
         server, _ = zmq.auth.load_certificate(keys["server_public"])
@@ -84,10 +84,10 @@ def test_with_curve_only_a_simulator_with_an_allowed_key_hears_the_state(tmp_pat
 
 def test_a_bridge_that_falls_silent_is_a_state_unknown_within_a_second_and_a_bit(tmp_path):
     sport = free_port()
-    b = Bridge(tmp_path, "--platform", "null", "--status", f"tcp://127.0.0.1:{sport}")
     ctx = zmq.Context()
-    s = StatusStream(ctx, f"tcp://127.0.0.1:{sport}", None)
+    b = Bridge(tmp_path, "--platform", "null", "--status", f"tcp://127.0.0.1:{sport}")
     try:
+        s = StatusStream(ctx, f"tcp://127.0.0.1:{sport}", None)
         assert s.ask(3.0) == "PARKED"
         assert not s.poll()  # nothing changed
         b.proc.kill()
@@ -99,9 +99,8 @@ def test_a_bridge_that_falls_silent_is_a_state_unknown_within_a_second_and_a_bit
         assert s.state is None and s.reason == "no status for 1 s"
         assert time.monotonic() - t0 >= StatusStream.SILENT_S - 0.15
     finally:
-        s.close()
         b.close()
-        ctx.destroy(linger=0)
+        ctx.destroy(linger=0)  # closes the stream's socket too
 
 
 @pytest.mark.parametrize("endpoint", ["tcp://0.0.0.0:5599", "tcp://*:5599"])
