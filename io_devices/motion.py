@@ -65,24 +65,60 @@ def handover_gap_s(bridge_rate_hz: float) -> float:
     return 1.5 / bridge_rate_hz + 0.002
 
 
-class PlatformLink:
-    """The bridge's control socket (REQ ``status``), asked from the simulator's side: blocking
-    with a timeout while a run is being prepared, and one request in flight at a time during a
-    run (``poll``: never waits), so the platform's state follows the run without costing a
-    tick anything. No answer for ``SILENT_S``: the state is unknown (None)."""
+class _StateChannel:
+    """What the simulator knows of the bridge's state, from whichever channel tells it: the
+    last status (state, reason, the bridge's tick) and when it came. No status for
+    ``SILENT_S``: the state is unknown (None), said with ``silent_reason``."""
 
     SILENT_S = 1.0
+    silent_reason = "no answer"
 
-    def __init__(self, ctx, endpoint: str) -> None:
+    def __init__(self) -> None:
         import zmq
 
         self._zmq = zmq
-        self.ctx, self.endpoint = ctx, endpoint
         self.sock = None
         self.state: str | None = None
         self.reason = ""
-        self.tick: int | None = None  # the bridge's tick at its last answer
+        self.tick: int | None = None  # the bridge's tick at its last status
         self.last_answer = -math.inf
+
+    def _take(self, raw: bytes) -> bool:
+        """One status (the JSON of the bridge's ``_status``); False when it is not one."""
+        try:
+            st = json.loads(raw)
+        except ValueError:
+            return False
+        if not isinstance(st, dict) or not isinstance(st.get("state"), str):
+            return False
+        self.state = st["state"]
+        self.reason = str(st.get("reason") or "")
+        tick = st.get("tick")
+        self.tick = tick if isinstance(tick, int) and not isinstance(tick, bool) else None
+        self.last_answer = time.monotonic()
+        return True
+
+    def _check_silence(self, now: float) -> None:
+        if self.state is not None and now - self.last_answer > self.SILENT_S:
+            # a bridge that stopped telling is not a platform known to track
+            self.state = None
+            self.reason = f"{self.silent_reason} for {self.SILENT_S:g} s"
+
+    def close(self) -> None:
+        if self.sock is not None:
+            self.sock.close(linger=0)
+            self.sock = None
+
+
+class PlatformLink(_StateChannel):
+    """The bridge's control socket (REQ ``status``), asked from the simulator's side: blocking
+    with a timeout while a run is being prepared, and one request in flight at a time during a
+    run (``poll``: never waits), so the platform's state follows the run without costing a
+    tick anything."""
+
+    def __init__(self, ctx, endpoint: str) -> None:
+        super().__init__()
+        self.ctx, self.endpoint = ctx, endpoint
         self._sent_at: float | None = None
         self._open()
 
@@ -93,19 +129,6 @@ class PlatformLink:
         self.sock.setsockopt(self._zmq.LINGER, 0)
         self.sock.connect(self.endpoint)
         self._sent_at = None
-
-    def _take(self, reply: bytes) -> None:
-        import json
-
-        try:
-            st = json.loads(reply)
-        except ValueError:
-            return
-        self.state = st.get("state")
-        self.reason = st.get("reason") or ""
-        tick = st.get("tick")
-        self.tick = tick if isinstance(tick, int) and not isinstance(tick, bool) else None
-        self.last_answer = time.monotonic()
 
     def ask(self, timeout_s: float) -> str | None:
         """The bridge's state now, or None when it does not answer within ``timeout_s``."""
@@ -157,33 +180,22 @@ class PlatformLink:
                 self._sent_at = now
             except zmq.ZMQError:
                 self._open()
-        if self.state is not None and now - self.last_answer > self.SILENT_S:
-            # a bridge that stopped answering is not a platform known to track
-            self.state, self.reason = None, f"no answer for {self.SILENT_S:g} s"
+        self._check_silence(now)
         return self.state != before
 
-    def close(self) -> None:
-        if self.sock is not None:
-            self.sock.close(linger=0)
-            self.sock = None
 
-
-class StatusStream:
+class StatusStream(_StateChannel):
     """The bridge's status stream (``bridge.status``, PUB at 10 Hz and at every change),
     subscribed from a simulator on another host, where the loopback control socket cannot be
     reached; the same ``ask``/``poll`` as ``PlatformLink``. CURVE with the simulator's keys
-    when they are configured. No status for ``SILENT_S``: the state is unknown (None)."""
+    when they are configured."""
 
-    SILENT_S = 1.0
+    silent_reason = "no status"
 
     def __init__(self, ctx, endpoint: str, keys: tuple[bytes, bytes, bytes] | None) -> None:
-        import zmq
-
-        self._zmq = zmq
+        super().__init__()
+        zmq = self._zmq
         self.endpoint = endpoint
-        self.state: str | None = None
-        self.reason = ""
-        self.last_answer = -math.inf
         sock = ctx.socket(zmq.SUB)
         sock.setsockopt(zmq.LINGER, 0)
         sock.setsockopt(zmq.MAXMSGSIZE, 4096)
@@ -195,23 +207,13 @@ class StatusStream:
         self.sock = sock
 
     def _drain(self) -> bool:
-        import json
-
         got = False
         while True:
             try:
                 raw = self.sock.recv(self._zmq.NOBLOCK)
             except self._zmq.Again:
                 return got
-            try:
-                st = json.loads(raw)
-            except ValueError:
-                continue
-            if isinstance(st, dict) and isinstance(st.get("state"), str):
-                self.state = st["state"]
-                self.reason = str(st.get("reason") or "")
-                self.last_answer = time.monotonic()
-                got = True
+            got = self._take(raw) or got
 
     def ask(self, timeout_s: float) -> str | None:
         """The state in the next status to arrive within ``timeout_s``, or None."""
@@ -236,14 +238,8 @@ class StatusStream:
         ``SILENT_S`` without a status)."""
         before = self.state
         self._drain()
-        if self.state is not None and time.monotonic() - self.last_answer > self.SILENT_S:
-            self.state, self.reason = None, f"no status for {self.SILENT_S:g} s"
+        self._check_silence(time.monotonic())
         return self.state != before
-
-    def close(self) -> None:
-        if self.sock is not None:
-            self.sock.close(linger=0)
-            self.sock = None
 
 
 def platform_link(ctx, cfg: DeviceConfig) -> PlatformLink | StatusStream:
@@ -491,7 +487,7 @@ class MotionPublisher(SinkBase):
         self._pack = msgpack.Packer(use_bin_type=True).pack
         # pre-positioning (``prepare``): the start pose streamed as "ready" between runs, by
         # a process of its own (``ReadyStream``); one stream with this one's: seq goes on
-        self.link: PlatformLink | None = None
+        self.link: PlatformLink | StatusStream | None = None
         self.ready_pose: dict[str, float] | None = None
         self.ready_s: float | None = None
         timing = getattr(cfg, "timing", None)
@@ -515,8 +511,7 @@ class MotionPublisher(SinkBase):
         within ``timeout_s``: a ``UsageError`` (the run does not start)."""
         control = cfg.bridge.control
         where = status_where(cfg)
-        if self.link is None:
-            self.link = platform_link(self._ctx, cfg)
+        self._open_link(cfg)
         self.ready_pose = start_pose(cfg)
         self.wait_connected(cfg.motion.connect_wait_s)
         self._start_ready()
@@ -544,17 +539,20 @@ class MotionPublisher(SinkBase):
         """The bridge's state and its reason now, asked on its control socket (between runs:
         the trigger screen and the experimenter's console); (None, "") when it does not
         answer within ``timeout_s``."""
-        if self.link is None:
-            self.link = platform_link(self._ctx, self.cfg)
-        state = self.link.ask(timeout_s)
+        state = self._open_link(self.cfg).ask(timeout_s)
         return state, (self.link.reason if state is not None else "")
+
+    def _open_link(self, cfg: DeviceConfig) -> PlatformLink | StatusStream:
+        """The channel the platform's state comes from (``platform_link``), opened once."""
+        if self.link is None:
+            self.link = platform_link(self._ctx, cfg)
+        return self.link
 
     def pre_position(self, cfg: DeviceConfig) -> None:
         """Stream the start pose of the run ``cfg`` describes now, without waiting for the
         bridge (a session's trigger screen: the platform engages while the subject gets
         ready; ``prepare`` then finds it TRACKING)."""
-        if self.link is None:
-            self.link = PlatformLink(self._ctx, cfg.bridge.control)  # type: ignore[attr-defined]
+        self._open_link(cfg)
         self.ready_pose = start_pose(cfg)
         self.wait_connected(cfg.motion.connect_wait_s)
         self._start_ready()

@@ -114,3 +114,23 @@ def test_a_status_stream_to_the_network_needs_curve(tmp_path, capsys, endpoint):
 
 def test_the_simulator_side_key_defaults_to_the_control_socket():
     assert Motion().status == ""
+
+
+def test_pre_positioning_listens_where_the_run_will(tmp_path):
+    """A session's trigger screen pre-positions before ``prepare``: the channel it opens is
+    the one the config names (the status stream), not the loopback control socket, which a
+    bridge on another host never answers."""
+    from app.config import load_config
+    from io_devices.motion import MotionPublisher
+
+    sport = free_port()
+    cfg = load_config(_lab(tmp_path, f"tcp://127.0.0.1:{sport}"))
+    b = Bridge(tmp_path, "--platform", "null", "--status", f"tcp://127.0.0.1:{sport}")
+    pub = MotionPublisher(b.endpoint, cfg, persistent=True)
+    try:
+        pub.pre_position(cfg)
+        assert isinstance(pub.link, StatusStream)
+        assert pub.link.ask(3.0) in ("PARKED", "ENGAGING")
+    finally:
+        pub.shutdown()
+        b.close()
