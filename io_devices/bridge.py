@@ -186,7 +186,6 @@ class BridgeProcess:
         self._old_sched = (os.sched_getscheduler(0), os.sched_getparam(0)) if hasattr(
             os, "sched_getscheduler") else None
         self.priority = ask_fifo(b.rt_priority)
-        self._priority_refused = b.rt_priority > 0 and not self.priority.startswith("SCHED")
         self.ctx = zmq.Context()
         self._zmq = zmq
         self._status_at = -math.inf
@@ -360,7 +359,7 @@ class BridgeProcess:
         dt = self.settings.dt
         if self._log:
             self._write(self.header())
-        if self._priority_refused:
+        if self.b.rt_priority > 0 and not self.priority.startswith("SCHED"):  # refused
             self.say(f"warning: {self.priority}; the loop may tick late on a busy machine "
                      "(bridge.rt_priority, --rt-priority 0 to ask for nothing)")
         self.say(

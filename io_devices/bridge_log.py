@@ -85,9 +85,6 @@ def tracking(lines: list[dict[str, Any]], t_from: float = 0.05) -> dict[str, Any
     }
 
 
-__all__ = ["read_log", "run_ticks", "tracking"]
-
-
 def stream_silences(lines: list[dict[str, Any]], state: str | None = "TRACKING"
                     ) -> dict[str, Any]:
     """The longest silences of the stream as the bridge saw it, over the ticks in ``state``
@@ -135,3 +132,6 @@ def stream_silences(lines: list[dict[str, Any]], state: str | None = "TRACKING"
         "ready_arrival_gap": worst((b["clock"] - a["clock"], b["clock"]) for a, b in arr
                                    if b["msg_t"] == 0.0),
     }
+
+
+__all__ = ["read_log", "run_ticks", "stream_silences", "tracking"]

@@ -255,8 +255,7 @@ def check_run(run: FitRun) -> None:
 def stop_share(run: FitRun) -> float:
     """The share of the window's ticks at which the stick sits at its stop (the plant
     clamps it there: u no longer follows the linear model)."""
-    smax = float(run.plant[_SMAX])
-    return float(np.mean(np.abs(run.frames[run.start:, ch.STICK]) >= smax * (1 - 1e-9)))
+    return float(np.mean(stop_ticks(run)[run.start:]))
 
 
 def stop_ticks(run: FitRun) -> np.ndarray:
@@ -1018,7 +1017,6 @@ def delay_profile(prob: Problem, best: _Point, cache: dict[tuple[int, int], _Poi
     return lines
 
 
-
 def _line_weights(line: Sequence[_Point], n: int, dt: float, min_points: int):
     """One profile line's finite pairs, which delay varies along it (0: tau_e_y, 1:
     tau_e_phi), that delay (s), each pair's log-likelihood below the best (N/2 ln(c/c_min))
@@ -1036,6 +1034,7 @@ def _line_weights(line: Sequence[_Point], n: int, dt: float, min_points: int):
     edges = np.concatenate([[d[0]], (d[1:] + d[:-1]) / 2, [d[-1]]])
     w = np.maximum(np.diff(edges), 0.5 * dt) * np.exp(-ll)
     return pts, axis, d, ll, w / w.sum()
+
 
 def delay_spread(lines: Sequence[Sequence[_Point]], n: int, n_free: int, dt: float
                  ) -> tuple[np.ndarray, float | None, float | None] | None:

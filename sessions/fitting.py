@@ -412,8 +412,6 @@ def feedforward_figure(subjects: Sequence[Mapping] | Mapping[str, Mapping], z: f
 
 __all__ = [
     "NEEDED", "WORKERS", "analysis_fits", "feedforward_figure", "fit_files", "fit_subject",
-    "flagged",
-    "fit_subjects", "load_fit_run", "outside_runs", "outside_warning", "parse_fix",
-    "result_row",
-    "subject_name",
+    "fit_subjects", "flagged", "load_fit_run", "outside_runs", "outside_warning", "parse_fix",
+    "result_row", "subject_name",
 ]
