@@ -352,11 +352,25 @@ def analysis_fits(signals, res: Mapping, method: str = DEFAULT_METHOD, *,
     return out
 
 
+def parameter_flags(row: Mapping) -> dict[str, str]:
+    """The parameters of fit ``row`` a warning concerns, each with why: at (or within a
+    standard error of) a bound of the search, a pool outside its runs' own estimates, or a
+    ridge with the delays. The one rule for the report's table and the feedforward figure."""
+    out = {k: "at (or within a standard error of) the bound of its search range: not an "
+           "estimate" for k in row.get("at_bounds") or []}
+    for k in row.get("outside_runs") or []:
+        out[k] = (out[k] + "; " if k in out else "") + "outside its runs' own estimates"
+    for w in row.get("warnings") or []:
+        k = w.split(" ", 1)[0]
+        if k in NAMES and "trades against the delays" in w:
+            out[k] = (out[k] + "; " if k in out else "") + \
+                "trades against the delays: these data do not separate them"
+    return out
+
+
 def flagged(row: Mapping, key: str) -> bool:
-    """Whether a warning of fit ``row`` concerns parameter ``key``: at or near a bound,
-    a pool outside its runs there, or its ridge with the delays."""
-    return (key in (row.get("at_bounds") or []) or key in (row.get("outside_runs") or [])
-            or any(w.startswith(f"{key} ") for w in row.get("warnings") or []))
+    """Whether a warning of fit ``row`` concerns parameter ``key`` (``parameter_flags``)."""
+    return key in parameter_flags(row)
 
 
 def feedforward_figure(subjects: Sequence[Mapping] | Mapping[str, Mapping], z: float = 1.96):
@@ -412,6 +426,6 @@ def feedforward_figure(subjects: Sequence[Mapping] | Mapping[str, Mapping], z: f
 
 __all__ = [
     "NEEDED", "WORKERS", "analysis_fits", "feedforward_figure", "fit_files", "fit_subject",
-    "fit_subjects", "flagged", "load_fit_run", "outside_runs", "outside_warning", "parse_fix",
-    "result_row", "subject_name",
+    "fit_subjects", "flagged", "load_fit_run", "outside_runs", "outside_warning",
+    "parameter_flags", "parse_fix", "result_row", "subject_name",
 ]

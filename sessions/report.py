@@ -1382,6 +1382,8 @@ def _pm(v: Any, se: Any) -> str:
 def _pilot_fit_rows(subs: dict) -> list[dict]:
     """One row per subject and fit (the pool, then each run): what the table and
     pilot_fit.csv show."""
+    from sessions.fitting import parameter_flags
+
     rows = []
     for sid, f in subs.items():
         fits = ([("pooled", f["pooled"])] if f.get("pooled") else []) + \
@@ -1395,28 +1397,13 @@ def _pilot_fit_rows(subs: dict) -> list[dict]:
                          "params": (r.get("params") or {}) if ok else {},
                          "stderr": (r.get("stderr") or {}) if ok else {},
                          "warnings": list(r.get("warnings") or []),
-                         "flags": _flags(r) if ok else {}})
+                         "flags": parameter_flags(r) if ok else {}})
         for sk in f.get("skipped", []):
             rows.append({"subject": sid, "fit": sk["file"], "n_runs": 1, "method": None,
                          "converged": False, "message": f"skipped: {sk['reason']}",
                          "vaf_pct": None, "params": {}, "stderr": {}, "warnings": [],
                          "flags": {}})
     return rows
-
-
-def _flags(r: dict) -> dict[str, str]:
-    """The parameters of a fit row to mark in the table, with why: at a bound of the
-    search, or (a pool) outside its runs' own estimates."""
-    out = {k: "at (or within a standard error of) the bound of its search range: not an "
-           "estimate" for k in r.get("at_bounds") or []}
-    for k in r.get("outside_runs") or []:
-        out[k] = (out[k] + "; " if k in out else "") + "outside its runs' own estimates"
-    for w in r.get("warnings") or []:
-        k = w.split(" ", 1)[0]
-        if k in FIT_COLUMNS and "trades against the delays" in w:
-            out[k] = (out[k] + "; " if k in out else "") + \
-                "trades against the delays: these data do not separate them"
-    return out
 
 
 def _pilot_fit_csv(res: dict, d: Path) -> dict[str, Path]:
