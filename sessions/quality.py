@@ -64,17 +64,16 @@ def judge(timing: dict, q: Quality, *, ticks: int, motion: bool = False) -> dict
         say("degraded", f"a tick {max_late:.1f} ms late (limit {q.degraded_max_late_ms:g} ms)")
     fps = timing.get("frames_presented_per_s")
     speed = float(timing.get("speed") or 1.0)
+    # slower than real time (a replay at 0.25x) the loop hands over only rate x speed frames
+    # a second: the same share of them is asked for, not 50 of 25
+    limit = q.display_min_fps * min(speed, 1.0)
     if fps is not None and speed > 1.0:
         # a replay faster than real time: its loop runs 100 x speed ticks a second beside
         # the window (at 20x about 33 frames a second are shown); nobody is measured by
         # what it shows, so the rule for a subject's display does not apply
         reasons.append(f"display not judged: a replay at {speed:g}x real time "
                        f"({fps:.1f} frames a second)")
-    elif fps is not None and q.display_fallback != "ok" and not fps >= q.display_min_fps * min(
-            speed, 1.0):
-        # slower than real time (a replay at 0.25x) the loop hands over only rate x speed
-        # frames a second: the same share of them is asked for, not 50 of 25
-        limit = q.display_min_fps * min(speed, 1.0)
+    elif fps is not None and q.display_fallback != "ok" and not fps >= limit:
         at = f" at {speed:g}x real time" if speed < 1.0 else ""
         say(q.display_fallback, f"the display presented {fps:.1f} frames a second{at} "
                                 f"({timing.get('frames_presented')} frames; limit "
