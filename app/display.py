@@ -528,9 +528,11 @@ class DisplaySink(SinkBase):
                 if not alive and item is None:
                     break
         except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM/SIGHUP (Terminated)
+            _release_frames(exc)
             self._stop = _again(exc)
             raise
         except BaseException as exc:  # the scene failed: the loop ends the run with it
+            _release_frames(exc)
             self._stop = exc
             raise
         finally:
@@ -663,6 +665,17 @@ def time_bar(data, cfg, speed: float = 1.0):
         tl.duration_s, tl.onsets_s, tl.measurement_start_s,
         recorded_s=data.n_ticks / data.rate_hz, speed=speed,
     )
+
+
+def _release_frames(exc: BaseException) -> None:
+    """Drop the locals of the finished frames an exception from drawing carries. A signal
+    that lands inside the raster kernel's call leaves that frame, holding the pixel view of
+    the window's surface, in the traceback: the surface stays locked for as long as the
+    exception lives, and the message screen that follows could not be drawn ("Surfaces must
+    not be locked during blit"). The traceback keeps its file and line numbers."""
+    import traceback
+
+    traceback.clear_frames(exc.__traceback__)
 
 
 def _again(exc: KeyboardInterrupt) -> KeyboardInterrupt:

@@ -59,3 +59,38 @@ def test_a_catchable_signal_writes_the_footer(command, sig, tmp_path):
         assert data.footer["reason"] == f"terminated ({name})"
         assert proc.returncode == 128 + sig
         assert err.strip().splitlines()[-1] == f"lrsim {command}: terminated ({name})"
+
+
+def test_a_signal_inside_the_raster_kernel_still_shows_the_reason(tmp_path):
+    """The signal lands while the horizon's strips are being filled, with the pixel view of
+    the window's surface alive in the kernel's frame (the CI failure of stop 18, 1 run in
+    ~25 at random instants): the run ends "terminated (SIGTERM)" with its footer, the
+    reason's screen is drawn on the unlocked surface, and nothing prints a traceback. The
+    signal is sent from inside the kernel's call, the only injected part."""
+    rec = tmp_path / "r.lrrun"
+    prelude = (
+        "import os, signal, sys\n"
+        "import scenes.raster as r\n"
+        "real = r.fill_strips_impl\n"
+        "calls = [0]\n"
+        "def fill(px, *a):\n"
+        "    calls[0] += 1\n"
+        "    if calls[0] == 150:\n"
+        "        os.kill(os.getpid(), signal.SIGTERM)  # handled here, px in this frame\n"
+        "    return real(px, *a)\n"
+        "r.fill_strips_impl = fill\n"
+        "from app.cli import main\n"
+        "sys.argv = ['lrsim', 'run', '--input', 'model', '--pilot', 'FB', '--duration', '30',"
+        f" '--record', {str(rec)!r}]\n"
+        "raise SystemExit(main())\n"
+    )
+    env = {**os.environ, "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy",
+           "PYTHONPATH": str(ROOT)}
+    p = subprocess.run([sys.executable, "-c", prelude], cwd=tmp_path, env=env,
+                       capture_output=True, text=True, timeout=120)
+    assert "Traceback" not in p.stderr, p.stderr
+    assert p.returncode == 128 + signal.SIGTERM, p.stderr
+    assert p.stderr.strip().splitlines()[-1] == "lrsim run: terminated (SIGTERM)"
+    data = read_run(rec)
+    assert data.footer is not None and data.footer["reason"] == "terminated (SIGTERM)"
+    assert 100 < data.n_ticks < 3000 and data.footer["ticks"] == data.n_ticks
