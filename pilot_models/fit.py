@@ -82,6 +82,7 @@ that of the whole loop simulated from f_t and f_dphi alone.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -438,7 +439,9 @@ class Problem:
         if self.backend == "python":
             from scipy.signal import lfilter
 
-            return lfilter(f[0], f[1], r)
+            return lfilter(f[0], f[1], r, axis=-1)
+        if r.ndim == 2:
+            return fk.arma_filter_rows(f[0], f[1], np.ascontiguousarray(r))
         return fk.arma_filter(f[0], f[1], r)
 
     def raw(self, x: np.ndarray, n_ey: int, n_ephi: int) -> list[np.ndarray]:
@@ -449,14 +452,15 @@ class Problem:
         return self.noise_held if self.noise_held is not None else np.asarray(x[self.n_free:])
 
     def _post(self, i: int, xn: np.ndarray, e: np.ndarray) -> np.ndarray:
-        """Run i's part of the residual vector from its raw residual ``e`` (whole record):
-        zero at the ticks its stick is at the stop, whitened, the window's kept ticks."""
+        """Run i's part of the residual vector from its raw residual ``e`` (whole record;
+        or one such row per column of a Jacobian): zero at the ticks its stick is at the
+        stop, whitened, the window's kept ticks."""
         c = self._clamped[i]
         if c is not None:
             e = np.where(c, 0.0, e)
-        w = self._whiten(xn, e)[self.runs[i].start:]
+        w = self._whiten(xn, e)[..., self.runs[i].start:]
         k = self._keep[i]
-        return w if k is None else w[k]
+        return w if k is None else w[..., k]
 
     def residuals(self, x: np.ndarray, n_ey: int, n_ephi: int) -> np.ndarray:
         xn = self._xn(x)
@@ -520,8 +524,9 @@ class Problem:
                 bp, ap = _nms_tf(om, ze, dt)
                 cols[k] = (fk.arma_filter(bp, ap, uc) - rows[0]) / (xp - x[j])
             m = self.sizes[i]
-            for j, k in enumerate(self.free):
-                jac[o:o + m, j] = self._post(i, xn, scale * cols[k])
+            # every column through the noise model in one pass of the filter
+            block = self._post(i, xn, scale * np.array([cols[k] for k in self.free]))
+            jac[o:o + m, :self.n_free] = block.T
             o += m
         if x.size > self.n_free:  # the noise model's columns: refiltering the residual
             base = self.raw(x, n_ey, n_ephi)
@@ -690,49 +695,34 @@ class ScanResult:
 
 def scan_delays(runs: Sequence[FitRun], values: dict[str, float], ey_range: Sequence[int],
                 ephi_range: Sequence[int], coarse: int = 3, regions: int = 3,
-                separation: int = 4) -> ScanResult:
+                separation: int = 4, run: Callable | None = None) -> ScanResult:
     """The delay pairs ranked by the linear least squares of the pilot's equation-error
     form (module docstring), with H_nms at ``values`` (omega_nms, zeta_nms) and the
     residual whitened by the noise model at ``values`` (omega_n, zeta_n): every
     ``coarse``-th pair first, then every pair near the best ``regions`` pairs that lie
-    ``separation`` ticks or more apart; those regions' best pairs are the candidates."""
+    ``separation`` ticks or more apart; those regions' best pairs are the candidates.
+    ``run(fn, jobs)`` maps each pass's two halves (``_Jobs.run``: here, or one in the
+    fit's twin)."""
     r0 = runs[0]
-    b, a = _nms_tf(values["omega_nms"], values["zeta_nms"], r0.dt)
-    wn, wd = fk.remnant_whitener(values["omega_n"], values["zeta_n"], r0.dt)
-    prep = []
-    for r in runs:
-        sig = fk.arma_filter_rows(b, a, np.ascontiguousarray(_base_signals(r.frames)))
-        sig = fk.arma_filter_rows(wn, wd, sig)
-        # the ticks at the stop and what the whitening carries of them left out, as the
-        # fit's criterion leaves them out (``Problem``)
-        stop = stop_ticks(r)
-        w = (~_dilate(stop, settle_ticks(r))).astype(np.float64)
-        y = fk.arma_filter(wn, wd, np.ascontiguousarray(np.where(stop, 0.0, r.u)))
-        prep.append((sig, y, w, r.start))
     ey = np.asarray(list(ey_range), dtype=int)
     ep = np.asarray(list(ephi_range), dtype=int)
     rss = np.full((ey.size, ep.size), np.nan)
     coefs: dict[tuple[int, int], np.ndarray] = {}
+    if run is None:
+        here = _ScanData(runs)
 
-    def one(i: int, j: int) -> None:
-        if not np.isnan(rss[i, j]):
-            return
-        g = np.zeros((7, 7))
-        h = np.zeros(7)
-        yy = 0.0
-        for sig, y, w, k0 in prep:
-            yy += fk.scan_gram(sig, y, w, max(k0, ey[i] + ep[j]), int(ey[i]), int(ep[j]),
-                               g, h)
-        val = math.inf
-        c = np.full(7, np.nan)
-        scale = np.sqrt(np.diag(g))
-        if np.all(scale > 0):
-            gs = g / np.outer(scale, scale)
-            if np.linalg.cond(gs) < 1e12:
-                c = np.linalg.solve(gs, h / scale) / scale
-                val = yy - float(h @ c)
-        rss[i, j] = val
-        coefs[(i, j)] = c
+        def run(fn, args):
+            return [fn(here, *a)[0] for a in args]
+    key = _scan_key(values)
+
+    def compute(cells: list[tuple[int, int]]) -> None:
+        cells = [c for c in dict.fromkeys(cells) if np.isnan(rss[c])]
+        pairs = [(int(ey[i]), int(ep[j])) for i, j in cells]
+        halves = [h for h in (pairs[0::2], pairs[1::2]) if h]
+        got = run(_job_scan, [(key, h) for h in halves])
+        by_pair = {p: v for h, vals in zip(halves, got) for p, v in zip(h, vals)}
+        for cell, pair in zip(cells, pairs):
+            rss[cell], coefs[cell] = by_pair[pair]
 
     def regions_of(table: np.ndarray) -> list[tuple[int, int]]:
         full = np.where(np.isnan(table), np.inf, table)
@@ -746,13 +736,10 @@ def scan_delays(runs: Sequence[FitRun], values: dict[str, float], ey_range: Sequ
                 out.append((int(i), int(j)))
         return out
 
-    for i in range(0, ey.size, coarse):
-        for j in range(0, ep.size, coarse):
-            one(i, j)
-    for ci, cj in regions_of(rss):
-        for i in range(max(0, ci - coarse), min(ey.size, ci + coarse + 1)):
-            for j in range(max(0, cj - coarse), min(ep.size, cj + coarse + 1)):
-                one(i, j)
+    compute([(i, j) for i in range(0, ey.size, coarse) for j in range(0, ep.size, coarse)])
+    compute([(i, j) for ci, cj in regions_of(rss)
+             for i in range(max(0, ci - coarse), min(ey.size, ci + coarse + 1))
+             for j in range(max(0, cj - coarse), min(ep.size, cj + coarse + 1))])
     cands = []
     for i, j in regions_of(rss):
         vals = _from_products(coefs[(i, j)], r0.K_c_y_inverse, r0.K_c_phi_inverse)
@@ -760,6 +747,63 @@ def scan_delays(runs: Sequence[FitRun], values: dict[str, float], ey_range: Sequ
     if not cands:
         cands = [((int(ey[0]), int(ep[0])), None)]
     return ScanResult(ey, ep, rss, cands)
+
+
+def _scan_key(values: dict[str, float]) -> tuple[float, ...]:
+    return tuple(float(values[k]) for k in ("omega_nms", "zeta_nms", "omega_n", "zeta_n"))
+
+
+class _ScanData:
+    """The scan's runs, and their data once made (``prep``) - per process: here, and in
+    the twin, which was forked with the runs but makes its own."""
+
+    def __init__(self, runs: Sequence[FitRun]) -> None:
+        self.runs = list(runs)
+        self._prep: dict[tuple[float, ...], list[tuple]] = {}
+
+    def prep(self, key: tuple[float, ...]) -> list[tuple]:
+        """Each run's regressors filtered by H_nms and the noise model at ``key``
+        (omega_nms, zeta_nms, omega_n, zeta_n), its whitened u, weights and start."""
+        if key in self._prep:
+            return self._prep[key]
+        r0 = self.runs[0]
+        b, a = _nms_tf(key[0], key[1], r0.dt)
+        wn, wd = fk.remnant_whitener(key[2], key[3], r0.dt)
+        prep = []
+        for r in self.runs:
+            sig = fk.arma_filter_rows(b, a, np.ascontiguousarray(_base_signals(r.frames)))
+            sig = fk.arma_filter_rows(wn, wd, sig)
+            # the ticks at the stop and what the whitening carries of them left out, as
+            # the fit's criterion leaves them out (``Problem``)
+            stop = stop_ticks(r)
+            w = (~_dilate(stop, settle_ticks(r))).astype(np.float64)
+            y = fk.arma_filter(wn, wd, np.ascontiguousarray(np.where(stop, 0.0, r.u)))
+            prep.append((sig, y, w, r.start))
+        self._prep = {key: prep}
+        return prep
+
+
+def _job_scan(data: _ScanData, key: tuple[float, ...], pairs: list[tuple[int, int]]):
+    """The scan's linear least squares at each delay pair: [(rss, the seven products)]
+    (rss inf where the normal equations are singular). A job: no problem evaluations."""
+    prep = data.prep(key)
+    out = []
+    for n_ey, n_ephi in pairs:
+        g = np.zeros((7, 7))
+        h = np.zeros(7)
+        yy = 0.0
+        for sig, y, w, k0 in prep:
+            yy += fk.scan_gram(sig, y, w, max(k0, n_ey + n_ephi), n_ey, n_ephi, g, h)
+        val = math.inf
+        c = np.full(7, np.nan)
+        scale = np.sqrt(np.diag(g))
+        if np.all(scale > 0):
+            gs = g / np.outer(scale, scale)
+            if np.linalg.cond(gs) < 1e12:
+                c = np.linalg.solve(gs, h / scale) / scale
+                val = yy - float(h @ c)
+        out.append((val, c))
+    return out, 0, 0
 
 
 # ----------------------------------------------------------------------------- result
@@ -880,20 +924,24 @@ def _delay_range(run: FitRun, key: str, fixed: dict[str, float]) -> list[int]:
 def fit(runs: FitRun | Sequence[FitRun], method: str = DEFAULT_METHOD,
         fixed: dict[str, float] | None = None, *, start: dict[str, float] | None = None,
         delays: tuple[int, int] | None = None, backend: str = "compiled",
-        search: bool = True, plain: bool = False) -> FitResult:
+        search: bool = True, plain: bool = False, parallel: bool = False) -> FitResult:
     """Fit the pilot model to one run or pool several into one parameter set.
 
     ``fixed``: parameters held at a value (``--fix``); ``start``: start values (default:
     the run's config, ``FitRun.defaults``) and ``delays`` (n_ey, n_ephi) the start pair
     (default: from ``scan_delays``, with the config's pair as a further start);
     ``search=False`` keeps the start pair. ``backend="python", plain=True`` is the same
-    fit over the plain-Python simulations with scipy's own differences (``bench_fit``)."""
+    fit over the plain-Python simulations with scipy's own differences (``bench_fit``).
+    ``parallel``: the independent solves shared with a forked twin of this process
+    (``pilot_models.twin``; the same result, on two cores) - not where the caller already
+    runs fits side by side."""
     # BLAS threads on these small, tall matrices only fight (25 ms an SVD instead of 1)
     with one_blas_thread():
-        return _fit(runs, method, fixed, start, delays, backend, search, plain)
+        return _fit(runs, method, fixed, start, delays, backend, search, plain, parallel)
 
 
-def _fit(runs, method, fixed, start, delays, backend, search, plain) -> FitResult:
+def _fit(runs, method, fixed, start, delays, backend, search, plain,
+         parallel=False) -> FitResult:
     t0 = time.perf_counter()
     runs = [runs] if isinstance(runs, FitRun) else list(runs)
     if not runs:
@@ -916,18 +964,6 @@ def _fit(runs, method, fixed, start, delays, backend, search, plain) -> FitResul
         return min(max(ny, lo_ey), hi_ey), min(max(nphi, lo_ep), hi_ep)
 
     cfg_pair = inside(r0.ticks(base["tau_e_y_s"]), r0.ticks(base["tau_e_phi_s"]))
-    starts: list[tuple[dict[str, float], tuple[int, int]]] = []
-    if delays is not None:
-        starts.append((base, inside(*delays)))
-    else:
-        # tau_e_phi is well marked in the linear scan, tau_e_y hardly (its valley is flat):
-        # the scan's best n_ephi regions, each with the scan's n_ey and the config's
-        sc = scan_delays(runs, base, ey_rng, ep_rng)
-        for nphi in sc.ephi_candidates():
-            starts.append((base, (sc.best_ey(nphi), nphi)))
-        if all(pair != cfg_pair for _, pair in starts):
-            starts.append((base, cfg_pair))
-
     held = {k: base[k] for k in NOISE}
     search_prob = Problem(runs, method, fixed, backend, noise=held) if prob.noise else prob
     # pem's whitened criterion is nearly flat along the feedforward gains far from the
@@ -937,84 +973,193 @@ def _fit(runs, method, fixed, start, delays, backend, search, plain) -> FitResul
     pre = Problem(runs, "open", fixed, backend) if method == "pem" else None
     cache: dict[tuple[int, int], _Point] = {}
     best: _Point | None = None
-    for v, pair in starts:
-        x0 = search_prob.start_vector(v)
-        if pre is not None:
-            x0 = _solve(pre, pre.start_vector(v), *pair, loose=True, plain=plain).x
-        pt = _solve(search_prob, x0, *pair, loose=search, plain=plain)
-        if pair not in cache or pt.cost < cache[pair].cost:
-            cache[pair] = pt
-        if best is None or pt.cost < best.cost:
-            best = pt
-    assert best is not None
-    lines: list[list[_Point]] = []
-    if search:
-        # pattern search over the whole-tick grid, warm starts from the best: all eight
-        # neighbours of the centre, then on to the best of them; it stops where none is
-        # better (taking the first better neighbour instead is a third faster but ends in
-        # worse local minima along the flat tau_e_y valley: pooled LFF K_e_phi 2.20)
-        for _ in range(MAX_MOVES):
-            centre = best
-            for di, dj in _STEPS:
-                pair = (centre.n_ey + di, centre.n_ephi + dj)
-                if pair in cache or not (lo_ey <= pair[0] <= hi_ey
-                                         and lo_ep <= pair[1] <= hi_ep):
-                    continue
-                pt = _solve(search_prob, centre.x, *pair, loose=True, plain=plain)
+    jobs = _Jobs(search_prob, pre, plain)
+    if delays is None:  # the scan's data made before the twin forks: it has them too, and
+        jobs.prep(_scan_key(base))  # the compiled kernels' first load is not paid twice
+    with _twin(jobs, parallel) as twin:
+        starts: list[tuple[dict[str, float], tuple[int, int]]] = []
+        if delays is not None:
+            starts.append((base, inside(*delays)))
+        else:
+            # tau_e_phi is well marked in the linear scan, tau_e_y hardly (its valley is
+            # flat): the scan's best n_ephi regions, each with the scan's n_ey and the
+            # config's
+            sc = scan_delays(runs, base, ey_rng, ep_rng,
+                             run=lambda fn, js: jobs.run(twin, fn, js))
+            for nphi in sc.ephi_candidates():
+                starts.append((base, (sc.best_ey(nphi), nphi)))
+            if all(pair != cfg_pair for _, pair in starts):
+                starts.append((base, cfg_pair))
+        for (_, pair), pt in zip(starts, jobs.run(twin, _job_start,
+                                                  [(v, pair, search) for v, pair in starts])):
+            if pair not in cache or pt.cost < cache[pair].cost:
                 cache[pair] = pt
-                if pt.cost < best.cost:
-                    best = pt
-            if best is centre:
-                break
-        # the profile through the best pair, for the delays' share of the standard errors;
-        # the pattern search can stop in a local minimum of the long, flat tau_e_y valley
-        # (a pooled FB fit at 0.24 s, K_t_phi 0.58, where 0.23 s was lower): a lower pair
-        # on the profile is taken
-        lines = delay_profile(search_prob, best, cache, ey_rng, ep_rng, plain=plain)
-        best = min((p for line in lines for p in line), key=lambda p: p.cost, default=best)
+            if best is None or pt.cost < best.cost:
+                best = pt
+        assert best is not None
+        lines: list[list[_Point]] = []
+        if search:
+            # pattern search over the whole-tick grid, warm starts from the best: all eight
+            # neighbours of the centre, then on to the best of them; it stops where none is
+            # better (taking the first better neighbour instead is a third faster but ends
+            # in worse local minima along the flat tau_e_y valley: pooled LFF K_e_phi 2.20)
+            for _ in range(MAX_MOVES):
+                centre = best
+                pairs = [(centre.n_ey + di, centre.n_ephi + dj) for di, dj in _STEPS]
+                pairs = [pair for pair in pairs if pair not in cache
+                         and lo_ey <= pair[0] <= hi_ey and lo_ep <= pair[1] <= hi_ep]
+                for pair, pt in zip(pairs, jobs.run(twin, _job_neighbour,
+                                                    [(centre.x, pair) for pair in pairs])):
+                    cache[pair] = pt
+                    if pt.cost < best.cost:
+                        best = pt
+                if best is centre:
+                    break
+            # the profile through the best pair, for the delays' share of the standard
+            # errors; the pattern search can stop in a local minimum of the long, flat
+            # tau_e_y valley (a pooled FB fit at 0.24 s, K_t_phi 0.58, where 0.23 s was
+            # lower): a lower pair on the profile is taken
+            lines = delay_profile(search_prob, best, cache, ey_rng, ep_rng, plain=plain,
+                                  run=lambda fn, js: jobs.run(twin, fn, js))
+            best = min((p for line in lines for p in line), key=lambda p: p.cost,
+                       default=best)
     # the final fit at the chosen pair, the noise model's parameters free
     x0 = best.x
     if search_prob is not prob:
         x0 = np.concatenate([best.x, [held[k] for k in NOISE]])
     final = _solve(prob, x0, best.n_ey, best.n_ephi, plain=plain)
     nfev = sum(p.nfev for p in cache.values()) + final.nfev
-    evals = prob.n_eval + search_prob.n_eval * (search_prob is not prob) + \
-        (pre.n_eval if pre is not None else 0)
+    evals = prob.n_eval + jobs.evals  # the final fit's, and the search's (``_Jobs``)
     return _result(prob, final, time.perf_counter() - t0, nfev, evals, lines)
 
 
+class _Jobs(_ScanData):
+    """What the fit's independent jobs share (the runs and the scan's data, the search's
+    problem, the open-loop pre-fit's, ``plain``), run here or in the twin
+    (``pilot_models.twin``); the evaluations they cost, wherever they ran."""
+
+    def __init__(self, search: Problem, pre: Problem | None, plain: bool) -> None:
+        super().__init__(search.runs)
+        self.search, self.pre, self.plain = search, pre, plain
+        self.evals = 0
+
+    def run(self, twin, fn: Callable, args: list[tuple]) -> list:
+        out = twin.map(fn, args) if twin is not None else [fn(self, *a) for a in args]
+        res = []
+        for value, n_search, n_pre in out:
+            self.evals += n_search + n_pre
+            res.append(value)
+        return res
+
+
+def _counted(jobs: _Jobs, work: Callable[[], object]) -> tuple[object, int, int]:
+    """``work()`` and the evaluations of each problem it cost, those counters left as they
+    were (so a job costs the same here and in the twin, and is counted once)."""
+    s0 = jobs.search.n_eval
+    p0 = jobs.pre.n_eval if jobs.pre is not None else 0
+    value = work()
+    n_s = jobs.search.n_eval - s0
+    jobs.search.n_eval = s0
+    n_p = 0
+    if jobs.pre is not None:
+        n_p = jobs.pre.n_eval - p0
+        jobs.pre.n_eval = p0
+    return value, n_s, n_p
+
+
+def _bare(pt: _Point) -> _Point:
+    """A search point without its Jacobian (only the final point's is read; a search
+    point's is 5500 x 9 floats to carry back from the twin)."""
+    pt.jac = None
+    return pt
+
+
+def _job_start(jobs: _Jobs, v: dict[str, float], pair: tuple[int, int], search: bool):
+    def work():
+        x0 = jobs.search.start_vector(v)
+        if jobs.pre is not None:
+            x0 = _solve(jobs.pre, jobs.pre.start_vector(v), *pair, loose=True,
+                        plain=jobs.plain).x
+        return _bare(_solve(jobs.search, x0, *pair, loose=search, plain=jobs.plain))
+    return _counted(jobs, work)
+
+
+def _job_neighbour(jobs: _Jobs, x: np.ndarray, pair: tuple[int, int]):
+    return _counted(jobs, lambda: _bare(_solve(jobs.search, x, *pair, loose=True,
+                                               plain=jobs.plain)))
+
+
+def _job_chain(jobs: _Jobs, x: np.ndarray, pairs: list[tuple[int, int]],
+               known: dict[tuple[int, int], _Point]):
+    """One chain of the delay profile: each pair warm from the one before it (``known``
+    pairs taken as they are)."""
+    def work():
+        out = []
+        x0 = x
+        for pair in pairs:
+            pt = known.get(pair)
+            if pt is None:
+                pt = _bare(_solve(jobs.search, x0, *pair, loose=True, plain=jobs.plain,
+                                  max_nfev=PROFILE_NFEV))
+            out.append(pt)
+            x0 = pt.x
+        return out
+    return _counted(jobs, work)
+
+
+@contextlib.contextmanager
+def _twin(jobs: _Jobs, parallel: bool):
+    """The fit's twin process when ``parallel`` and the machine has a second core, else
+    None (the jobs run here)."""
+    from pilot_models import twin as tw
+
+    if not (parallel and tw.available()):
+        yield None
+        return
+    with tw.Twin(jobs) as t:
+        yield t
+
+
 def delay_profile(prob: Problem, best: _Point, cache: dict[tuple[int, int], _Point],
-                  ey_rng: Sequence[int], ep_rng: Sequence[int], *, plain: bool = False
-                  ) -> list[list[_Point]]:
+                  ey_rng: Sequence[int], ep_rng: Sequence[int], *, plain: bool = False,
+                  run: Callable | None = None) -> list[list[_Point]]:
     """The criterion profiled over the delay grid through ``best``: [the line of n_ey over
     the grid at best's n_ephi, the line of n_ephi within PROFILE_EPHI ticks at best's n_ey]
     (every tick near best, every PROFILE_STRIDE-th further out; a line is left out when
     its delay is fixed), each pair's continuous parameters fitted (the search's tolerance)
     warm from its neighbour towards ``best``; pairs already in ``cache`` are taken from
-    it, new ones added. Lines sorted by the delay."""
-    lines = []
+    it, new ones added. Lines sorted by the delay. The four chains (each delay up and
+    down from best) are independent: ``run(fn, jobs)`` maps them (``_Jobs.run``)."""
+    chains: list[tuple[int, list[tuple[int, int]]]] = []  # (line, its pairs in order)
+    n_lines = 0
     ep_near = [n for n in ep_rng if abs(n - best.n_ephi) <= PROFILE_EPHI]
     for axis, rng in ((0, list(ey_rng)), (1, ep_near)):
         if len(rng) < 2:
             continue
         centre = best.n_ey if axis == 0 else best.n_ephi
-        line = {centre: best}
         for sign, end in ((1, rng[-1]), (-1, rng[0])):
-            x = best.x
+            pairs = []
             n = centre
             while sign * (end - n) > 0:
                 far = abs(n - centre) >= PROFILE_DENSE
                 n = n + sign * (PROFILE_STRIDE if far else 1)
                 n = min(n, end) if sign > 0 else max(n, end)
-                pair = (n, best.n_ephi) if axis == 0 else (best.n_ey, n)
-                pt = cache.get(pair)
-                if pt is None:
-                    pt = cache[pair] = _solve(prob, x, *pair, loose=True, plain=plain,
-                                              max_nfev=PROFILE_NFEV)
-                line[n] = pt
-                x = pt.x
-        lines.append([line[n] for n in sorted(line)])
-    return lines
+                pairs.append((n, best.n_ephi) if axis == 0 else (best.n_ey, n))
+            chains.append((n_lines, pairs))
+        n_lines += 1
+    if run is None:
+        jobs = _Jobs(prob, None, plain)
+
+        def run(fn, args):
+            return jobs.run(None, fn, args)
+    args = [(best.x, pairs, {p: cache[p] for p in pairs if p in cache})
+            for _, pairs in chains]
+    lines: list[list[_Point]] = [[best] for _ in range(n_lines)]
+    for (li, pairs), pts in zip(chains, run(_job_chain, args)):
+        for pair, pt in zip(pairs, pts):
+            cache.setdefault(pair, pt)
+            lines[li].append(pt)
+    return [sorted(line, key=lambda p: (p.n_ey, p.n_ephi)) for line in lines]
 
 
 def _line_weights(line: Sequence[_Point], n: int, dt: float, min_points: int):
@@ -1373,11 +1518,12 @@ def bench_fit(cfg: PilotConfig, model: str = "RLFF", seed: int = 0,
     simulation of the same model (``fit_kernels.*_py``): the same data, the same start
     (the output-error stage's result at the delays the whole fit chose) and the same
     criterion, medians of ``repeats``; and the whole ``fit`` (scan, starts, delay search,
-    standard errors, as ``lrsim fit`` runs it, start-up excluded) both ways, the plain one
-    with every least-squares solve plain (its delay scan stays compiled). Returns the
-    timings and the ratios."""
+    standard errors, start-up excluded; on one core, as ``lrsim fit --workers 1``) both
+    ways, the plain one with every least-squares solve plain (its delay scan stays
+    compiled); and the whole
+    fit on two cores (``parallel``, as ``lrsim fit`` runs one run), which must give the
+    same result. Returns the timings and the ratios."""
     import statistics
-
 
     run = model_runs(cfg, model, [seed], duration_s)[0]
     fit(run)  # warm-up: the compiled code loaded
@@ -1388,6 +1534,15 @@ def bench_fit(cfg: PilotConfig, model: str = "RLFF", seed: int = 0,
         res = fit(run)
         times.append(time.perf_counter() - t0)
     assert res is not None
+    # the same fit with its independent jobs shared with a twin (``lrsim fit``'s default)
+    twin_times = []
+    res_twin = None
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        res_twin = fit(run, parallel=True)
+        twin_times.append(time.perf_counter() - t0)
+    assert res_twin is not None
+    same = res_twin.params == res.params and res_twin.stderr == res.stderr
     ny, nphi = res.delays_ticks["tau_e_y_s"], res.delays_ticks["tau_e_phi_s"]
     with one_blas_thread():
         pre = Problem([run], "open", {})
@@ -1422,6 +1577,9 @@ def bench_fit(cfg: PilotConfig, model: str = "RLFF", seed: int = 0,
     return {
         "model": model, "seed": seed, "samples": run.n, "method": DEFAULT_METHOD,
         "delays_ticks": [ny, nphi], "fit_s": whole, "solve_s": solve,
+        "fit_two_cores_s": statistics.median(twin_times),
+        "two_cores_ratio": whole / statistics.median(twin_times),
+        "two_cores_same_result": bool(same),
         "plain_scipy_python_s": alt, "ratio": alt / solve,
         "whole_fit_plain_s": statistics.median(whole_alt),
         "whole_ratio": statistics.median(whole_alt) / whole,

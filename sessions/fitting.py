@@ -32,6 +32,9 @@ NEEDED = ("u", "stick", "phi", "y_dot", "y_ddot", "e_y", "f_t", "f_t_dot", "f_t_
           "f_t_dddot")
 #: Workers of a many-run fit (the machine's two cores).
 WORKERS = 2
+#: Up to this many fits (two runs and their pool) run one by one, each on two cores
+#: (``pilot_models.twin``): fewer than a pool of spawned workers would repay.
+SERIAL_JOBS = 3
 
 
 def load_fit_run(path: str | Path) -> FitRun:
@@ -83,12 +86,13 @@ def parse_fix(items: Sequence[str]) -> dict[str, float]:
 
 
 def _fit_one(job: tuple) -> tuple[dict | None, str | None]:
-    """A worker's job: (FitRun or list of FitRuns to pool, method, fixed, na, nb) ->
-    (JSON row, None) or (None, the reason it cannot be fitted)."""
-    src, method, fixed, na, nb = job
+    """A worker's job: (FitRun or list of FitRuns to pool, method, fixed, na, nb[,
+    parallel]) -> (JSON row, None) or (None, the reason it cannot be fitted)."""
+    src, method, fixed, na, nb, *rest = job
+    parallel = bool(rest and rest[0])
     runs = list(src) if isinstance(src, (list, tuple)) else [src]
     try:
-        res = fit(runs, method, fixed)
+        res = fit(runs, method, fixed, parallel=parallel)
         return result_row(res, runs, na, nb), None
     except FitError as exc:
         return None, str(exc)
@@ -199,8 +203,11 @@ def fit_files(paths: Sequence[str | Path | FitRun], method: str = DEFAULT_METHOD
 
 
 def _map(jobs: list[tuple], workers: int) -> list[tuple[dict | None, str | None]]:
-    if workers <= 1 or len(jobs) <= 1:
-        return [_fit_one(j) for j in jobs]
+    if workers <= 1 or len(jobs) <= SERIAL_JOBS:
+        # one fit at a time; with a second worker allowed, each fit shares its independent
+        # solves with a forked twin of this process (pilot_models.twin), which starts in
+        # no time where a spawned worker first pays ~1 s of imports and kernel loads
+        return [_fit_one((*j, workers > 1)) for j in jobs]
     # each worker fits with one BLAS thread (pilot_models.fit); spawn keeps numba and
     # the BLAS pools of the parent out of the children. The largest jobs (pools) first.
     import multiprocessing as mp
