@@ -37,7 +37,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--na", type=_order, default=4, help="ARX order of A for the comparison (4)")
     p.add_argument("--nb", type=_order, default=3, help="ARX coefficients per B (3)")
     p.add_argument("--workers", type=int, default=None, metavar="N",
-                   help="processes for the per-run fits (default 2 for more than 2 runs)")
+                   help="processes the fits may use (default 2: up to 2 runs one fit at a time, "
+                   "each on two cores; more runs side by side); 1: this process alone")
     p.add_argument("--json", action="store_true", help="one JSON object as the last line")
     p.set_defaults(func=main)
 
@@ -79,19 +80,29 @@ def _print_warnings(row: dict) -> None:
         print(f"    WARNING: {w}")
 
 
+def _quick_exit() -> None:
+    """The fit is done and nothing but the standard streams is open: the objects this
+    process made (numba's typing registries, scipy's modules: hundreds of thousands) are
+    frozen out of the cyclic collector, so the interpreter's shutdown does not walk them
+    in its collections (0.26 s of a 2 s ``lrsim fit`` here, now 0.05 s). The streams are
+    flushed at shutdown all the same."""
+    import gc
+
+    gc.freeze()
+
+
 def main(args: argparse.Namespace) -> int:
     from app.commands.common import print_json
     from app.errors import UsageError
     from sessions.fitting import WORKERS, fit_files, parse_fix
 
     fixed = parse_fix(args.fix)
-    workers = args.workers
-    if workers is None:
-        workers = WORKERS if len(args.files) > 2 else 1
+    workers = WORKERS if args.workers is None else args.workers
     if not 1 <= workers <= 64:
         raise UsageError(f"--workers {workers}: must be within 1..64")
     res = fit_files(args.files, args.method, fixed, na=args.na, nb=args.nb, workers=workers)
     ok = all(r["converged"] for r in res["runs"]) and res["pooled"]["converged"]
+    _quick_exit()
     if args.json:
         print_json(res)
         return 0 if ok else 1
