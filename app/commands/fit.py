@@ -81,14 +81,17 @@ def _print_warnings(row: dict) -> None:
 
 
 def _quick_exit() -> None:
-    """The fit is done and nothing but the standard streams is open: the objects this
-    process made (numba's typing registries, scipy's modules: hundreds of thousands) are
-    frozen out of the cyclic collector, so the interpreter's shutdown does not walk them
-    in its collections (0.26 s of a 2 s ``lrsim fit`` here, now 0.05 s). The streams are
-    flushed at shutdown all the same."""
+    """The fit is done and nothing but the standard streams is open: at the interpreter's
+    shutdown (atexit, before its final collections) the objects this process made -
+    numba's typing registries, scipy's modules: hundreds of thousands - are frozen out of
+    the cyclic collector, so those collections do not walk them (0.26 s of a 2 s ``lrsim
+    fit`` here, now 0.05 s). At exit, so that a caller in the same process (a test, a
+    notebook) goes on with its collector as it was; the streams are flushed all the same."""
+    import atexit
     import gc
 
-    gc.freeze()
+    atexit.unregister(gc.freeze)
+    atexit.register(gc.freeze)
 
 
 def main(args: argparse.Namespace) -> int:
