@@ -1402,6 +1402,9 @@ def parameters_of(result: FitResult, run: FitRun):
 #: The band over which the fitted model's Y_ft+ey is compared with the ARX estimate
 #: (rad/s): where f_t and f_dphi excite the loop (README, Fig. 8).
 BAND = (0.3, 6.0)
+#: VAF points (%) by which the ARX must fall short of the fitted model to be called the
+#: poorer description of u in the comparison
+ARX_POORER_VAF = 1.0
 
 
 def _arx_common_delay(d, na: int, nb: int, nk_max: int):
@@ -1446,6 +1449,14 @@ def arx_comparison(result: FitResult, runs: Sequence[FitRun], na: int = 4, nb: i
     model = th.theory_ft_ey(w, parameters_of(result, runs[0]))
     band = (w >= BAND[0]) & (w <= BAND[1])
     db, deg = th.mismatch(model[band], est[band]) if band.any() else (math.nan, math.nan)
+    # which of the two describes u better, on the same window (both simulated, Eq. 22):
+    # an ARX that describes it less well than the model (RLFF at n_b = 3, SPEC 9) makes
+    # the mismatch its own as much as the model's, and a larger order may remove it
+    unstable = sum(1 for a in arx if not a["stable"])
+    arx_vaf = float(np.mean([a["vaf"] for a in arx]))
+    model_vaf = result.vaf
+    poorer = "arx" if unstable or (model_vaf is not None
+                                   and arx_vaf < model_vaf - ARX_POORER_VAF) else None
     return {
         "w": w.tolist(), "band_rad_s": list(BAND),
         "model": {"mag_db": th.magnitude_db(model).tolist(),
@@ -1454,6 +1465,8 @@ def arx_comparison(result: FitResult, runs: Sequence[FitRun], na: int = 4, nb: i
                 "phase_deg": th.phase_deg(est, model).tolist(),
                 "na": na, "nb": nb, "runs": arx},
         "mismatch_db": db, "mismatch_deg": deg,
+        "arx_vaf": arx_vaf, "model_vaf": model_vaf, "poorer": poorer,
+        "arx_unstable_runs": unstable,
     }
 
 

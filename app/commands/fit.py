@@ -68,8 +68,17 @@ def _print_row(label: str, row: dict) -> None:
     fr = row.get("frequency") or {}
     if "mismatch_db" in fr:
         lo, hi = fr["band_rad_s"]
-        print(f"    Y_ft+ey vs ARX({fr['arx']['na']},{fr['arx']['nb']}) over {lo:g}-{hi:g} "
-              f"rad/s: {fr['mismatch_db']:.1f} dB / {fr['mismatch_deg']:.1f} deg")
+        na, nb = fr["arx"]["na"], fr["arx"]["nb"]
+        n_bad, n_runs = fr.get("arx_unstable_runs", 0), len(fr["arx"]["runs"])
+        arx_fit = (f"ARX unstable in {n_bad} of {n_runs} run(s): its curve is no estimate"
+                   if n_bad else f"ARX VAF {fr['arx_vaf']:.1f} %")
+        print(f"    Y_ft+ey vs ARX({na},{nb}) over {lo:g}-{hi:g} rad/s: "
+              f"{fr['mismatch_db']:.1f} dB / {fr['mismatch_deg']:.1f} deg ({arx_fit}, the "
+              f"model's VAF {fr['model_vaf']:.1f} %)")
+        if fr.get("poorer") == "arx":
+            print(f"    the ARX({na},{nb}) describes u less well than the fitted model: read "
+                  "the mismatch as the ARX's as much as the model's (a larger --nb may "
+                  "remove it)")
     elif "error" in fr:
         print(f"    {fr['error']}")
     _print_warnings(row)

@@ -227,6 +227,22 @@ def test_arx_comparison_of_a_noise_free_fit(cfg):
     assert cmp["mismatch_db"] < 0.5 and cmp["mismatch_deg"] < 5.0
 
 
+def test_the_comparison_says_when_the_arx_is_the_poorer_description(cfg):
+    """Noise-free RLFF (SPEC 9): ARX(4,3) cannot represent its f_t path (unstable here) and
+    the comparison calls it the poorer description; ARX(4,6) represents it (VAF ~100 %,
+    its curve on Eq. 19's) and is not called the poorer."""
+    run = F.FitRun.from_frames(simulate(cfg, "RLFF", remnant=False, duration_s=30.0), cfg)
+    res = F.fit(run)
+    low = F.arx_comparison(res, [run], 4, 3)
+    assert low["model_vaf"] == res.vaf and res.vaf > 99.9
+    assert low["arx_unstable_runs"] == 1 and low["poorer"] == "arx"
+    high = F.arx_comparison(res, [run], 4, 6)
+    assert high["arx_unstable_runs"] == 0
+    assert high["arx_vaf"] == pytest.approx(high["arx"]["runs"][0]["vaf"])
+    assert high["arx_vaf"] > 99.9 and high["poorer"] is None
+    assert high["mismatch_db"] < 0.5 and high["mismatch_deg"] < 5.0
+
+
 def test_bench_fit_tiny(cfg):
     """bench_fit's dict: both timings, the ratio, and the same answer both ways."""
     r = F.bench_fit(cfg, "RLFF", seed=0, duration_s=16.0, repeats=1)
