@@ -495,22 +495,11 @@ class Problem:
             e, e1, e2, f2, f3, phi = self._signals(i)
             kty = v["K_t_y"] / r.K_c_y_inverse
             ktphi = v["K_t_phi"] / r.K_c_phi_inverse
-            key, tey, kephi = v["K_e_y"], v["T_e_y_s"], v["K_e_phi"]
-            n_both = n_ey + n_ephi
-            phit = kty * f2 + _delayed(key * (tey * e1 + e), n_ey)
-            phitd = kty * f3 + _delayed(key * (tey * e2 + e1), n_ey)
-            ephi_d = _delayed(phit - phi, n_ephi)
-            uc = ktphi * phitd + kephi * ephi_d
-            sens = {
-                "K_t_y": (ktphi * f3 + kephi * _delayed(f2, n_ephi)) / r.K_c_y_inverse,
-                "K_t_phi": phitd / r.K_c_phi_inverse,
-                "K_e_phi": ephi_d,
-                "K_e_y": ktphi * _delayed(tey * e2 + e1, n_ey)
-                + kephi * _delayed(tey * e1 + e, n_both),
-                "T_e_y_s": key * (ktphi * _delayed(e2, n_ey) + kephi * _delayed(e1, n_both)),
-            }
-            rows = fk.arma_filter_rows(b, a, np.ascontiguousarray([uc] + [sens[k]
-                                                                         for k in gains]))
+            sens = fk.pilot_sensitivities(e, e1, e2, f2, f3, phi, n_ey, n_ephi, kty, ktphi,
+                                          v["K_e_y"], v["T_e_y_s"], v["K_e_phi"],
+                                          r.K_c_y_inverse, r.K_c_phi_inverse)
+            uc = sens[0]
+            rows = fk.arma_filter_rows(b, a, sens[[0] + [_SENS_ROW[k] for k in gains]])
             gain = float(r.pilot[_GAIN])
             smax = float(r.plant[_SMAX])
             # d(u - u_hat) / d(x0): zero where the candidate's stick is clamped
@@ -577,6 +566,10 @@ class Problem:
         return np.array(x)
 
 
+#: The rows of ``fit_kernels.pilot_sensitivities`` by gain (row 0 is u_c itself).
+_SENS_ROW = {"K_t_y": 1, "K_t_phi": 2, "K_e_phi": 3, "K_e_y": 4, "T_e_y_s": 5}
+
+
 @dataclass
 class _Point:
     n_ey: int
@@ -618,15 +611,6 @@ def _solve(prob: Problem, x0: np.ndarray, n_ey: int, n_ephi: int, *,
 
 
 # ----------------------------------------------------------------------------- start
-
-
-def _delayed(x: np.ndarray, n: int) -> np.ndarray:
-    """x delayed by n ticks, zero before (the model pilot's delay rings start empty)."""
-    if n <= 0:
-        return x
-    out = np.zeros_like(x)
-    out[n:] = x[:-n]
-    return out
 
 
 def _nms_tf(omega: float, zeta: float, dt: float) -> tuple[np.ndarray, np.ndarray]:

@@ -287,6 +287,48 @@ def arma_filter_rows(num: np.ndarray, den: np.ndarray, x: np.ndarray) -> np.ndar
     return out
 
 
+@njit
+def pilot_sensitivities(e, e1, e2, f2, f3, phi, n_ey, n_ephi, kty, ktphi, key, tey, kephi,
+                        kcy_inv, kcphi_inv):
+    """The pilot's u_c (before H_nms) fed the measured signals, and its derivatives by the
+    five gains, as rows [u_c, K_t_y, K_t_phi, K_e_phi, K_e_y, T_e_y_s]: u_c is bilinear in
+    them, so each is a sum of delayed signals (``fit.Problem._analytic_jacobian``). The
+    inputs are e_y and its first two derivatives, f_t's second and third, and phi; kty and
+    ktphi are K_t_y / K_c_y^-1 and K_t_phi / K_c_phi^-1. One pass, in the order of
+    operations of the array expressions it replaced (the same floats), without their ten
+    temporaries."""
+    n = e.shape[0]
+    ny = max(n_ey, 0)
+    nf = max(n_ephi, 0)
+    nb = max(n_ey + n_ephi, 0)
+    out = np.empty((6, n))
+    for k in range(n):
+        j = k - ny
+        i = k - nb
+        d_phitd = key * (tey * e2[j] + e1[j]) if j >= 0 else 0.0
+        phitd = kty * f3[k] + d_phitd
+        if k >= nf:
+            m = k - nf
+            h = m - ny
+            d_phit = key * (tey * e1[h] + e[h]) if h >= 0 else 0.0
+            ephi_d = (kty * f2[m] + d_phit) - phi[m]
+            f2_d = f2[m]
+        else:
+            ephi_d = 0.0
+            f2_d = 0.0
+        out[0, k] = ktphi * phitd + kephi * ephi_d
+        out[1, k] = (ktphi * f3[k] + kephi * f2_d) / kcy_inv
+        out[2, k] = phitd / kcphi_inv
+        out[3, k] = ephi_d
+        d1 = tey * e2[j] + e1[j] if j >= 0 else 0.0
+        d2 = tey * e1[i] + e[i] if i >= 0 else 0.0
+        out[4, k] = ktphi * d1 + kephi * d2
+        g1 = e2[j] if j >= 0 else 0.0
+        g2 = e1[i] if i >= 0 else 0.0
+        out[5, k] = key * (ktphi * g1 + kephi * g2)
+    return out
+
+
 def remnant_whitener(omega_n: float, zeta_n: float, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """(num, den) of the monic whitening filter of Eq. 20's remnant filter sampled as the
     model pilot samples it (white noise held over a tick): H_n(q) = q^-1 B(q^-1) / A(q^-1);

@@ -89,6 +89,22 @@ def _print_warnings(row: dict) -> None:
         print(f"    WARNING: {w}")
 
 
+def _frozen(work):
+    """``work()`` with the objects of the imports (numba's typing registries, scipy:
+    hundreds of thousands) frozen out of the cyclic collector, so that its full
+    collections during the fit do not walk them (one took 0.05 s of a 2 s fit here);
+    given back after, for an in-process caller."""
+    import gc
+
+    import scipy.optimize  # noqa: F401 - imported by the fit anyway: frozen with the rest
+
+    gc.freeze()
+    try:
+        return work()
+    finally:
+        gc.unfreeze()
+
+
 def _quick_exit() -> None:
     """The fit is done and nothing but the standard streams is open: at the interpreter's
     shutdown (atexit, before its final collections) the objects this process made -
@@ -112,7 +128,8 @@ def main(args: argparse.Namespace) -> int:
     workers = WORKERS if args.workers is None else args.workers
     if not 1 <= workers <= 64:
         raise UsageError(f"--workers {workers}: must be within 1..64")
-    res = fit_files(args.files, args.method, fixed, na=args.na, nb=args.nb, workers=workers)
+    res = _frozen(lambda: fit_files(args.files, args.method, fixed, na=args.na, nb=args.nb,
+                                    workers=workers))
     ok = all(r["converged"] for r in res["runs"]) and res["pooled"]["converged"]
     _quick_exit()
     if args.json:
