@@ -185,3 +185,49 @@ def test_with_curve_the_ready_process_is_an_allowed_simulator(tmp_path):
         bridge.close()
     ev = events(read_log(bridge.log))
     assert ev[-2].endswith("TRACKING->FADING: end of stream"), ev
+
+
+def test_a_ready_process_that_does_not_answer_stop_is_killed_and_seq_goes_past_it(
+        monkeypatch):
+    """The stop path's fallback: a ready process that cannot answer ``stop`` (stopped with
+    SIGSTOP mid-stream) is killed after STOP_TIMEOUT_S, nothing arrives from it after that,
+    and the seq the run goes on from is past every seq it sent (the bridge never sees a seq
+    again or going back) and within two of the most it can have sent. A real process and
+    a real ZMQ socket on loopback, in the bridge's place."""
+    import msgpack
+    import zmq
+
+    from io_devices.motion import ReadyStream
+
+    ctx = zmq.Context()
+    sub = ctx.socket(zmq.SUB)
+    sub.setsockopt(zmq.SUBSCRIBE, b"")
+    sub.setsockopt(zmq.LINGER, 0)
+    port = sub.bind_to_random_port("tcp://127.0.0.1")
+    rs = ReadyStream(f"tcp://127.0.0.1:{port}", hwm=100, priority=0, curve=None)
+    try:
+        monkeypatch.setattr(ReadyStream, "STOP_TIMEOUT_S", 0.3)
+        assert rs.start({"roll": 0.01, "lateral": -1.0}, seq=1000)
+        seqs: list[int] = []
+        deadline = time.monotonic() + 15
+        while len(seqs) < 30 and time.monotonic() < deadline:
+            if sub.poll(200):
+                msg = msgpack.unpackb(sub.recv())
+                assert msg["mode"] == "ready" and msg["lateral"] == -1.0
+                seqs.append(msg["seq"])
+        assert len(seqs) == 30 and seqs == list(range(1000, 1030))
+        os.kill(rs.proc.pid, signal.SIGSTOP)
+        t0 = time.monotonic()
+        nxt, last_ns = rs.stop()
+        took = time.monotonic() - t0
+        assert 0.3 <= took < 5.0 and not rs.alive
+        while sub.poll(300):  # what it sent before it was stopped, then nothing
+            seqs.append(msgpack.unpackb(sub.recv())["seq"])
+        assert seqs == list(range(1000, seqs[-1] + 1))
+        assert nxt > seqs[-1] and last_ns > 0
+        elapsed = (time.monotonic_ns() - rs.started_ns) / 1e9
+        assert nxt <= 1000 + elapsed / ReadyStream.PERIOD_S + 2
+    finally:
+        rs.close()
+        sub.close()
+        ctx.term()
