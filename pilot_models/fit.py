@@ -83,6 +83,7 @@ that of the whole loop simulated from f_t and f_dphi alone.
 from __future__ import annotations
 
 import contextlib
+import functools
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -685,7 +686,7 @@ def scan_delays(runs: Sequence[FitRun], values: dict[str, float], ey_range: Sequ
     residual whitened by the noise model at ``values`` (omega_n, zeta_n): every
     ``coarse``-th pair first, then every pair near the best ``regions`` pairs that lie
     ``separation`` ticks or more apart; those regions' best pairs are the candidates.
-    ``run(fn, jobs)`` maps each pass's two halves (``_Jobs.run``: here, or one in the
+    ``run(fn, jobs)`` maps each pass's two halves (``_Shared.run``: here, or one in the
     fit's twin)."""
     r0 = runs[0]
     ey = np.asarray(list(ey_range), dtype=int)
@@ -693,10 +694,7 @@ def scan_delays(runs: Sequence[FitRun], values: dict[str, float], ey_range: Sequ
     rss = np.full((ey.size, ep.size), np.nan)
     coefs: dict[tuple[int, int], np.ndarray] = {}
     if run is None:
-        here = _ScanData(runs)
-
-        def run(fn, args):
-            return [fn(here, *a)[0] for a in args]
+        run = functools.partial(_Shared(runs).run, None)
     key = _scan_key(values)
 
     def compute(cells: list[tuple[int, int]]) -> None:
@@ -737,13 +735,26 @@ def _scan_key(values: dict[str, float]) -> tuple[float, ...]:
     return tuple(float(values[k]) for k in ("omega_nms", "zeta_nms", "omega_n", "zeta_n"))
 
 
-class _ScanData:
-    """The scan's runs, and their data once made (``prep``) - per process: here, and in
-    the twin, which was forked with the runs but makes its own."""
+class _Shared:
+    """What a fit's independent jobs share: the runs and the scan's data once made
+    (``prep``, per process: here, and in the twin, which was forked with the runs but
+    makes its own); ``run`` maps jobs here or with the twin and adds up the evaluations
+    they cost, wherever they ran."""
 
     def __init__(self, runs: Sequence[FitRun]) -> None:
         self.runs = list(runs)
         self._prep: dict[tuple[float, ...], list[tuple]] = {}
+        self.evals = 0
+
+    def run(self, twin, fn: Callable, args: list[tuple]) -> list:
+        """``fn(self, *a)`` for each of ``args`` (with ``twin``: every other one there);
+        each returns (value, evaluations of the search's problem, of the pre-fit's)."""
+        out = twin.map(fn, args) if twin is not None else [fn(self, *a) for a in args]
+        res = []
+        for value, n_search, n_pre in out:
+            self.evals += n_search + n_pre
+            res.append(value)
+        return res
 
     def prep(self, key: tuple[float, ...]) -> list[tuple]:
         """Each run's regressors filtered by H_nms and the noise model at ``key``
@@ -767,7 +778,7 @@ class _ScanData:
         return prep
 
 
-def _job_scan(data: _ScanData, key: tuple[float, ...], pairs: list[tuple[int, int]]):
+def _job_scan(data: _Shared, key: tuple[float, ...], pairs: list[tuple[int, int]]):
     """The scan's linear least squares at each delay pair: [(rss, the seven products)]
     (rss inf where the normal equations are singular). A job: no problem evaluations."""
     prep = data.prep(key)
@@ -961,6 +972,7 @@ def _fit(runs, method, fixed, start, delays, backend, search, plain,
     if delays is None:  # the scan's data made before the twin forks: it has them too, and
         jobs.prep(_scan_key(base))  # the compiled kernels' first load is not paid twice
     with _twin(jobs, parallel) as twin:
+        run = functools.partial(jobs.run, twin)
         starts: list[tuple[dict[str, float], tuple[int, int]]] = []
         if delays is not None:
             starts.append((base, inside(*delays)))
@@ -968,14 +980,13 @@ def _fit(runs, method, fixed, start, delays, backend, search, plain,
             # tau_e_phi is well marked in the linear scan, tau_e_y hardly (its valley is
             # flat): the scan's best n_ephi regions, each with the scan's n_ey and the
             # config's
-            sc = scan_delays(runs, base, ey_rng, ep_rng,
-                             run=lambda fn, js: jobs.run(twin, fn, js))
+            sc = scan_delays(runs, base, ey_rng, ep_rng, run=run)
             for nphi in sc.ephi_candidates():
                 starts.append((base, (sc.best_ey(nphi), nphi)))
             if all(pair != cfg_pair for _, pair in starts):
                 starts.append((base, cfg_pair))
-        for (_, pair), pt in zip(starts, jobs.run(twin, _job_start,
-                                                  [(v, pair, search) for v, pair in starts])):
+        for (_, pair), pt in zip(starts, run(_job_start,
+                                             [(v, pair, search) for v, pair in starts])):
             if pair not in cache or pt.cost < cache[pair].cost:
                 cache[pair] = pt
             if best is None or pt.cost < best.cost:
@@ -992,8 +1003,8 @@ def _fit(runs, method, fixed, start, delays, backend, search, plain,
                 pairs = [(centre.n_ey + di, centre.n_ephi + dj) for di, dj in _STEPS]
                 pairs = [pair for pair in pairs if pair not in cache
                          and lo_ey <= pair[0] <= hi_ey and lo_ep <= pair[1] <= hi_ep]
-                for pair, pt in zip(pairs, jobs.run(twin, _job_neighbour,
-                                                    [(centre.x, pair) for pair in pairs])):
+                for pair, pt in zip(pairs, run(_job_neighbour,
+                                               [(centre.x, pair) for pair in pairs])):
                     cache[pair] = pt
                     if pt.cost < best.cost:
                         best = pt
@@ -1004,7 +1015,7 @@ def _fit(runs, method, fixed, start, delays, backend, search, plain,
             # tau_e_y valley (a pooled FB fit at 0.24 s, K_t_phi 0.58, where 0.23 s was
             # lower): a lower pair on the profile is taken
             lines = delay_profile(search_prob, best, cache, ey_rng, ep_rng, plain=plain,
-                                  run=lambda fn, js: jobs.run(twin, fn, js))
+                                  run=run)
             best = min((p for line in lines for p in line), key=lambda p: p.cost,
                        default=best)
     # the final fit at the chosen pair, the noise model's parameters free
@@ -1017,23 +1028,13 @@ def _fit(runs, method, fixed, start, delays, backend, search, plain,
     return _result(prob, final, time.perf_counter() - t0, nfev, evals, lines)
 
 
-class _Jobs(_ScanData):
-    """What the fit's independent jobs share (the runs and the scan's data, the search's
-    problem, the open-loop pre-fit's, ``plain``), run here or in the twin
-    (``pilot_models.twin``); the evaluations they cost, wherever they ran."""
+class _Jobs(_Shared):
+    """``_Shared`` and the search's problem, the open-loop pre-fit's and ``plain``: what
+    the solves of a fit share (``pilot_models.twin``)."""
 
     def __init__(self, search: Problem, pre: Problem | None, plain: bool) -> None:
         super().__init__(search.runs)
         self.search, self.pre, self.plain = search, pre, plain
-        self.evals = 0
-
-    def run(self, twin, fn: Callable, args: list[tuple]) -> list:
-        out = twin.map(fn, args) if twin is not None else [fn(self, *a) for a in args]
-        res = []
-        for value, n_search, n_pre in out:
-            self.evals += n_search + n_pre
-            res.append(value)
-        return res
 
 
 def _counted(jobs: _Jobs, work: Callable[[], object]) -> tuple[object, int, int]:
@@ -1113,7 +1114,7 @@ def delay_profile(prob: Problem, best: _Point, cache: dict[tuple[int, int], _Poi
     its delay is fixed), each pair's continuous parameters fitted (the search's tolerance)
     warm from its neighbour towards ``best``; pairs already in ``cache`` are taken from
     it, new ones added. Lines sorted by the delay. The four chains (each delay up and
-    down from best) are independent: ``run(fn, jobs)`` maps them (``_Jobs.run``)."""
+    down from best) are independent: ``run(fn, jobs)`` maps them (``_Shared.run``)."""
     chains: list[tuple[int, list[tuple[int, int]]]] = []  # (line, its pairs in order)
     n_lines = 0
     ep_near = [n for n in ep_rng if abs(n - best.n_ephi) <= PROFILE_EPHI]
@@ -1132,10 +1133,7 @@ def delay_profile(prob: Problem, best: _Point, cache: dict[tuple[int, int], _Poi
             chains.append((n_lines, pairs))
         n_lines += 1
     if run is None:
-        jobs = _Jobs(prob, None, plain)
-
-        def run(fn, args):
-            return jobs.run(None, fn, args)
+        run = functools.partial(_Jobs(prob, None, plain).run, None)
     args = [(best.x, pairs, {p: cache[p] for p in pairs if p in cache})
             for _, pairs in chains]
     lines: list[list[_Point]] = [[best] for _ in range(n_lines)]

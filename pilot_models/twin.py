@@ -76,9 +76,8 @@ class Twin:
             self.close()
             got = None
         out: list = []
-        for i, m in enumerate(mine):
+        for k, m in enumerate(mine):
             out.append(m)
-            k = i
             if k < len(theirs):
                 if got is not None and got[k][0]:
                     out.append(got[k][1])
