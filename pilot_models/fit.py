@@ -1475,6 +1475,38 @@ def model_runs(cfg: PilotConfig, model: str, seeds: Sequence[int],
             for s in seeds]
 
 
+def information_bound(runs: Sequence[FitRun], truth: dict[str, float],
+                      noise: dict[str, float] | None = None) -> dict[str, float]:
+    """The Cramer-Rao bound of pem at the true parameters with the delays *known*: the
+    standard deviation below which no unbiased estimator of each continuous parameter can
+    go on these runs, sqrt(diag(s2 (J'J)^-1)) of the whitened residual (pem's criterion is
+    the exact likelihood: e_y and phi are the known plant's response to f_t, f_dphi and
+    the past u, so the record's density is the product of u's one-step densities).
+    ``noise``: the remnant filter's omega_n, zeta_n (default the runs' config). Why: a
+    target tighter than this bound is a draw, whatever the estimator; the delays being
+    chosen, not known, can only widen it."""
+    runs = list(runs)
+    r0 = runs[0]
+    dt = r0.dt
+    n_ey, n_ephi = r0.ticks(truth["tau_e_y_s"]), r0.ticks(truth["tau_e_phi_s"])
+    fixed = {"tau_e_y_s": n_ey * dt, "tau_e_phi_s": n_ephi * dt}
+    prob = Problem(runs, "pem", fixed)
+    values = {**r0.defaults, **truth, **(noise or {})}
+    x = prob.start_vector(values)
+    resid = prob.residuals(x, n_ey, n_ephi)
+    jac = prob.jacobian(x, n_ey, n_ephi)
+    s2 = float(resid @ resid) / resid.size
+    cov = s2 * np.linalg.pinv(jac.T @ jac)
+    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
+    return {k: float(v) for k, v in zip(prob.free, sd[: prob.n_free])}
+
+
+def within_chance(sd: float, tol: float) -> float:
+    """The chance that an unbiased, normally distributed estimate with this standard
+    deviation lands within +-tol of the truth."""
+    return math.erf(tol / (sd * math.sqrt(2.0))) if sd > 0 else 1.0
+
+
 def compare_methods(cfg: PilotConfig, models: Sequence[str] = ("FB", "RFF", "LFF", "RLFF"),
                     seeds: Sequence[int] = range(10), methods: Sequence[str] = METHODS,
                     duration_s: float | None = None, progress=None) -> dict:
@@ -1589,5 +1621,6 @@ __all__ = [
     "BAND", "BOUNDS", "CONTINUOUS", "DEFAULT_METHOD", "FitError", "FitResult",
     "FitRun", "METHODS", "MIN_WINDOW_S", "NAMES", "Problem", "ScanResult", "arx_comparison",
     "bench_fit", "check_fixed", "check_run", "compare_methods", "fit", "hac_covariance",
+    "information_bound", "within_chance",
     "NOISE", "model_runs", "truth_of", "parameters_of", "scan_delays", "stop_share",
 ]

@@ -9,6 +9,10 @@ the issue's reading; further pools show whether a pool's verdict is a draw).
   reported per-run standard error (target: ratio within 1/2..2), over the pool's seeds
   (the issue's literal reading) and over all S seeds; runs whose stick touches its stop
   are listed;
+* per pool and toleranced parameter, the Cramer-Rao bound of the pool at the truth with the
+  delays known (``information_bound``: no unbiased estimator does better) and the chance
+  that an estimate that good lands within the tolerance: below ~95 %, the target is a
+  draw for any estimator;
 * the machine's load before and after (2 shared cores: the seconds are not a benchmark).
 
     python scripts/fit_targets.py [--seeds 10] [--pools 1] [--models FB,RFF,LFF,RLFF] [--json]
@@ -38,7 +42,13 @@ def _ratio(est, ses) -> float:
 
 def main(argv: list[str] | None = None) -> int:
     from app.config import load_config
-    from pilot_models.fit import DEFAULT_METHOD, model_runs, truth_of
+    from pilot_models.fit import (
+        DEFAULT_METHOD,
+        information_bound,
+        model_runs,
+        truth_of,
+        within_chance,
+    )
     from sessions.fitting import fit_files
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -58,6 +68,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"load {load0[0]:.1f} {load0[1]:.1f} {load0[2]:.1f} on {os.cpu_count()} cores")
     out: dict = {"method": a.method, "seeds": a.seeds, "pool": a.pool, "models": {},
                  "load_before": load0}
+    tols = {"K_t_y": 0.1, "K_t_phi": 0.1, "tau_e_phi_s": 0.02}
     for model in a.models.split(","):
         t0 = time.perf_counter()
         runs = model_runs(cfg, model, range(a.seeds))
@@ -65,6 +76,8 @@ def main(argv: list[str] | None = None) -> int:
         res = fit_files(runs, a.method, workers=a.workers, pooled=False, na=4, nb=3)
         pools = [fit_files(runs[i * a.pool:(i + 1) * a.pool], a.method, workers=1,
                            pooled=True)["pooled"] for i in range(a.pools)]
+        bounds = [information_bound(runs[i * a.pool:(i + 1) * a.pool], truth)
+                  for i in range(a.pools)]
         rows = res["runs"]
         ok = [r for r in rows if r["converged"]]
         stops = {i: r["stop_contact"] for i, r in enumerate(rows) if r.get("stop_contact")}
@@ -76,7 +89,8 @@ def main(argv: list[str] | None = None) -> int:
                      "pools_warnings": [pl.get("warnings") for pl in pools],
                      "per_run": {k: [r["params"][k] for r in ok] for k in KEYS},
                      "per_run_stderr": {k: [r["stderr"][k] for r in ok] for k in KEYS},
-                     "stop_contact": stops, "ratio_pool": {}, "ratio_all": {}}
+                     "stop_contact": stops, "ratio_pool": {}, "ratio_all": {},
+                     "pools_bound": bounds}
         print(f"{model}: {len(ok)}/{a.seeds} converged, {row['seconds']:.0f} s; stick at "
               f"its stop in seeds {sorted(stops) or 'none'}")
         for k in KEYS:
@@ -85,8 +99,7 @@ def main(argv: list[str] | None = None) -> int:
             rp = _ratio(est[: a.pool], ses[: a.pool])
             ra = _ratio(est, ses)
             row["ratio_pool"][k], row["ratio_all"][k] = rp, ra
-            tol = {"K_t_y": 0.1, "K_t_phi": 0.1, "tau_e_phi_s": 0.02,
-                   "K_e_phi": 0.1 * truth["K_e_phi"]}.get(k)
+            tol = {**tols, "K_e_phi": 0.1 * truth["K_e_phi"]}.get(k)
             cells = []
             for pv, pse in zip(row["pools"], row["pools_stderr"]):
                 v = None if pv is None else pv[k]
@@ -99,6 +112,12 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  {k:<12} truth {truth[k]:7.3f}  pools {' '.join(cells)}  "
                   f"spread/se seeds 0-{a.pool - 1} {rp:5.2f}{' OUT' if not 0.5 <= rp <= 2 else ''}"
                   f", 0-{a.seeds - 1} {ra:5.2f}{' OUT' if not 0.5 <= ra <= 2 else ''}")
+        for i, bd in enumerate(bounds):
+            cells = [f"{k} sd {bd[k]:.3f} ({100 * within_chance(bd[k], tol):.0f} %)"
+                     for k, tol in {**tols, "K_e_phi": 0.1 * truth["K_e_phi"]}.items()
+                     if k in bd]
+            print(f"  pool {i} bound (delays known; chance within the tolerance): "
+                  + ", ".join(cells))
         for i, ws in enumerate(row["pools_warnings"]):
             for w in ws or []:
                 print(f"  pool {i} warning: {w}")

@@ -415,3 +415,24 @@ def test_a_parameter_near_its_bound_is_warned(cfg):
                "of the bound 5 " in w for w in res.warnings), res.warnings
     # a plain run: nothing near a bound
     assert F.fit(F.model_runs(cfg, "RLFF", [0])[0]).at_bounds == []
+
+
+def test_the_information_bound_is_what_pem_reaches_at_known_delays(cfg):
+    """The Cramer-Rao bound (``information_bound``) is an information: four runs hold four
+    times one run's, so their bound is half of one run's (1/sqrt(4)); and pem at the true
+    delays is efficient: its HAC standard errors equal the bound (within 15 %). Where a
+    target is tighter than the bound, no estimator meets it reliably (the issue 14 note)."""
+    truth = F.truth_of(cfg, "RFF")
+    runs = F.model_runs(cfg, "RFF", range(4), duration_s=30)
+    one = F.information_bound(runs[:1], truth)
+    four = F.information_bound(runs, truth)
+    assert set(four) == set(F.CONTINUOUS)
+    res = F.fit(runs, fixed={"tau_e_y_s": truth["tau_e_y_s"],
+                             "tau_e_phi_s": truth["tau_e_phi_s"]})
+    assert res.converged
+    for k in F.CONTINUOUS:
+        assert 0.9 * 2.0 <= one[k] / four[k] <= 1.1 * 2.0, (k, one[k], four[k])
+        assert 0.85 <= res.stderr[k] / four[k] <= 1.15, (k, res.stderr[k], four[k])
+    # the chance of an unbiased normal estimate within +-tol: erf(tol / (sd sqrt 2))
+    assert F.within_chance(0.1, 0.1) == pytest.approx(0.682689, abs=1e-6)
+    assert F.within_chance(0.05, 0.1) == pytest.approx(0.954500, abs=1e-6)
