@@ -1384,32 +1384,65 @@ def parameters_of(result: FitResult, run: FitRun):
 #: The band over which the fitted model's Y_ft+ey is compared with the ARX estimate
 #: (rad/s): where f_t and f_dphi excite the loop (README, Fig. 8).
 BAND = (0.3, 6.0)
-#: VAF points (%) by which the ARX must fall short of the fitted model to be called the
-#: poorer description of u in the comparison
+#: The ARX is called the poorer description of u in the comparison when it leaves out
+#: more of u than the fitted model (100 - VAF, simulated, Eq. 22) by more than
+#: ARX_POORER_VAF points, or by more than ARX_POORER_SHARE of what it leaves out (and at
+#: least ARX_POORER_FLOOR points): with remnant the first decides (RLFF seed 0 at
+#: ARX(4,3): 23.8 against 16.7 %); noise-free, the model leaves out nothing and the
+#: second does (RLFF at ARX(4,4): 0.8 % left out, VAF 99.2 %, and 11.6 dB / 110 deg off
+#: Eq. 19; at ARX(4,5) 1e-7 %, on it)
 ARX_POORER_VAF = 1.0
+ARX_POORER_SHARE = 0.5
+ARX_POORER_FLOOR = 0.05
 
 
-def _arx_common_delay(d, na: int, nb: int, nk_max: int):
-    """ARX(na, nb) at the common delay 0..nk_max with the highest simulated VAF among the
-    stable fits (any, if none is stable), refitted from the samples."""
-    from pilot_models.arx import fit_arx, schur_stable
+def arx_is_poorer(arx_vaf: float, model_vaf: float | None) -> bool:
+    """Whether the ARX describes u less well than the fitted model (``ARX_POORER_*``)."""
+    if model_vaf is None or not math.isfinite(arx_vaf):
+        return not math.isfinite(arx_vaf)
+    arx_miss, model_miss = 100.0 - arx_vaf, 100.0 - model_vaf
+    return arx_miss - model_miss > max(ARX_POORER_FLOOR,
+                                       min(ARX_POORER_VAF, ARX_POORER_SHARE * arx_miss))
 
-    best = None
-    for nk in range(nk_max + 1):
-        m = d.fit(na, nb, nk, with_vaf=False, with_cov=False)
-        stable = bool(schur_stable(m.a))
-        v = d.vaf_of(m.a, m.b_ft, m.b_ey, nk, nk)
-        key = (stable, v if np.isfinite(v) else -np.inf)
-        if best is None or key > best[0]:
-            best = (key, nk)
-    nk = best[1]
-    return fit_arx(d.u, d.f_t, d.e_y, na, nb, nk, start=d.start, dt=d.dt)
+
+def _arx_delays(d, na: int, nb: int, nk_max: int):
+    """ARX(na, nb) by the delay rule (``arx.choose_delays``: the common delay 0..nk_max
+    with the highest simulated VAF among the stable fits, replaced by a separate pair only
+    if that cuts 100 - VAF by PAIR_GAIN), its pair search made along the two axes through
+    the common delay (2 x 41 fits instead of 41 x 41: a thirtieth of the time, where the
+    whole grid would be half a fit's): the separate pair is what lets ARX(4, 5) represent
+    noise-free RLFF (0.03 dB / 1.6 deg from Eq. 19 at (0, 15), 1.3 dB / 3.8 deg at the
+    common delay 0, SPEC 9). Refitted from the samples."""
+    from pilot_models.arx import PAIR_GAIN, fit_arx, schur_stable
+
+    scores: dict[tuple[int, int], tuple[bool, float]] = {}
+
+    def score(kf: int, ke: int) -> tuple[bool, float]:
+        if (kf, ke) not in scores:
+            m = d.fit(na, nb, (kf, ke), with_vaf=False, with_cov=False)
+            v = d.vaf_of(m.a, m.b_ft, m.b_ey, kf, ke)
+            scores[kf, ke] = (bool(schur_stable(m.a)), v if np.isfinite(v) else -np.inf)
+        return scores[kf, ke]
+
+    ks = range(nk_max + 1)
+    nk = max(ks, key=lambda k: (score(k, k), -k))
+    common = (nk, nk)
+    pair = common
+    if score(*common)[0]:  # the pair's search only among stable models, as the rule's
+        for cand in [(nk, ke) for ke in ks] + [(kf, nk) for kf in ks]:
+            st, v = score(*cand)
+            if st and v > scores[pair][1]:
+                pair = cand
+        miss_c, miss_p = 100.0 - scores[common][1], 100.0 - scores[pair][1]
+        if not (np.isfinite(miss_c) and miss_p < (1.0 - PAIR_GAIN) * miss_c):
+            pair = common
+    return fit_arx(d.u, d.f_t, d.e_y, na, nb, pair, start=d.start, dt=d.dt)
 
 
 def arx_comparison(result: FitResult, runs: Sequence[FitRun], na: int = 4, nb: int = 3,
                    w: np.ndarray | None = None) -> dict:
     """The fitted model's Y_ft+ey (Eq. 19) against the ARX estimate (the complex mean of
-    the runs' (B_ft + B_ey)/A at the best stable common delay nk_ft = nk_ey of 0..40), on a
+    the runs' (B_ft + B_ey)/A at the delays of the delay rule, ``_arx_delays``), on a
     frequency grid, and the largest mismatch over ``BAND`` (dB, deg)."""
     from pilot_models import theory as th
     from pilot_models.arx import NK_MAX, ArxData
@@ -1422,9 +1455,7 @@ def arx_comparison(result: FitResult, runs: Sequence[FitRun], na: int = 4, nb: i
             d = ArxData(r.u, r.frames[:, ch.F_T], r.frames[:, ch.E_Y], start=r.start,
                         na_max=na, lags_ft=(0, NK_MAX + nb - 1), lags_ey=(0, NK_MAX + nb - 1),
                         dt=r.dt)
-            # the delay rule's first step, the best stable common delay (its pair search,
-            # 41 x 41 fits, would be half the fit's time for a curve to compare against)
-            m = _arx_common_delay(d, na, nb, NK_MAX)
+            m = _arx_delays(d, na, nb, NK_MAX)
         arx.append({"nk_ft": m.nk_ft, "nk_ey": m.nk_ey, "vaf": m.vaf, "stable": m.stable})
         frf.append(th.arx_responses(m, w)[2])
     est = np.mean(frf, axis=0)
@@ -1437,8 +1468,7 @@ def arx_comparison(result: FitResult, runs: Sequence[FitRun], na: int = 4, nb: i
     unstable = sum(1 for a in arx if not a["stable"])
     arx_vaf = float(np.mean([a["vaf"] for a in arx]))
     model_vaf = result.vaf
-    poorer = "arx" if unstable or (model_vaf is not None
-                                   and arx_vaf < model_vaf - ARX_POORER_VAF) else None
+    poorer = "arx" if unstable or arx_is_poorer(arx_vaf, model_vaf) else None
     return {
         "w": w.tolist(), "band_rad_s": list(BAND),
         "model": {"mag_db": th.magnitude_db(model).tolist(),

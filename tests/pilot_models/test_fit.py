@@ -241,6 +241,36 @@ def test_the_comparison_says_when_the_arx_is_the_poorer_description(cfg):
     assert high["arx_vaf"] == pytest.approx(high["arx"]["runs"][0]["vaf"])
     assert high["arx_vaf"] > 99.9 and high["poorer"] is None
     assert high["mismatch_db"] < 0.5 and high["mismatch_deg"] < 5.0
+    # ARX(4,4): VAF 99.2 %, yet 11.6 dB / 110 deg off Eq. 19 somewhere in the band; it
+    # leaves out 0.8 % of u where the model leaves out nothing: the poorer description
+    four = F.arx_comparison(res, [run], 4, 4)
+    assert four["arx_unstable_runs"] == 0 and 99.0 < four["arx_vaf"] < 99.9
+    assert four["mismatch_db"] > 5.0 and four["poorer"] == "arx"
+
+
+def test_the_comparison_takes_the_delay_rules_separate_pair(cfg):
+    """SPEC 9: noise-free RLFF at ARX(4,5) matches Eq. 19 within 0.03 dB / 1.7 deg - at the
+    delay rule's separate pair (nk_ft 0, nk_ey 15); at the best common delay (0) it is
+    1.3 dB / 3.8 deg off, which the comparison used to print as the model's mismatch."""
+    run = F.FitRun.from_frames(simulate(cfg, "RLFF", remnant=False, duration_s=30.0), cfg)
+    res = F.fit(run)
+    cmp = F.arx_comparison(res, [run], 4, 5)
+    got = cmp["arx"]["runs"][0]
+    assert (got["nk_ft"], got["nk_ey"]) == (0, 15) and got["stable"]
+    assert cmp["mismatch_db"] < 0.05 and cmp["mismatch_deg"] < 1.7
+    assert cmp["poorer"] is None
+
+
+@pytest.mark.parametrize(("arx", "model", "poorer"), [
+    (76.2, 83.3, True),     # RLFF seed 0 at ARX(4,3), with remnant
+    (82.7, 83.3, False),    # at ARX(4,5): 0.6 points, a tenth of what it leaves out
+    (82.0, 83.3, True),     # 1.3 points
+    (99.2, 100.0, True),    # noise-free RLFF at ARX(4,4)
+    (99.99999, 100.0, False),  # at ARX(4,5): below the floor
+    (float("-inf"), 90.0, True),
+])
+def test_when_the_arx_is_the_poorer_description(arx, model, poorer):
+    assert F.arx_is_poorer(arx, model) is poorer
 
 
 def test_bench_fit_tiny(cfg):
