@@ -1506,29 +1506,37 @@ def model_runs(cfg: PilotConfig, model: str, seeds: Sequence[int],
 
 
 def information_bound(runs: Sequence[FitRun], truth: dict[str, float],
-                      noise: dict[str, float] | None = None) -> dict[str, float]:
-    """The Cramer-Rao bound of pem at the true parameters with the delays *known*: the
-    standard deviation below which no unbiased estimator of each continuous parameter can
-    go on these runs, sqrt(diag(s2 (J'J)^-1)) of the whitened residual (pem's criterion is
-    the exact likelihood: e_y and phi are the known plant's response to f_t, f_dphi and
-    the past u, so the record's density is the product of u's one-step densities).
-    ``noise``: the remnant filter's omega_n, zeta_n (default the runs' config). Why: a
-    target tighter than this bound is a draw, whatever the estimator; the delays being
-    chosen, not known, can only widen it."""
+                      noise: dict[str, float] | None = None, *,
+                      delays: bool = False) -> dict[str, float]:
+    """The Cramer-Rao bound of pem at the true parameters: the standard deviation below
+    which no unbiased estimator of each continuous parameter can go on these runs,
+    sqrt(diag(s2 (J'J)^-1)) of the whitened residual (pem's criterion is the exact
+    likelihood: e_y and phi are the known plant's response to f_t, f_dphi and the past u,
+    so the record's density is the product of u's one-step densities). With the delays
+    known (default), a strict bound; ``delays=True`` adds them as unknowns, their columns
+    the central difference of the residual over one tick either side (the delays are
+    whole ticks, so this is the bound of the continuous-delay model, an approximation),
+    and gives their own sd too. ``noise``: omega_n, zeta_n (default the runs' config).
+    Why: a target tighter than this is a draw, whatever the estimator."""
     runs = list(runs)
     r0 = runs[0]
     dt = r0.dt
     n_ey, n_ephi = r0.ticks(truth["tau_e_y_s"]), r0.ticks(truth["tau_e_phi_s"])
-    fixed = {"tau_e_y_s": n_ey * dt, "tau_e_phi_s": n_ephi * dt}
-    prob = Problem(runs, "pem", fixed)
-    values = {**r0.defaults, **truth, **(noise or {})}
-    x = prob.start_vector(values)
+    prob = Problem(runs, "pem", {"tau_e_y_s": n_ey * dt, "tau_e_phi_s": n_ephi * dt})
+    x = prob.start_vector({**r0.defaults, **truth, **(noise or {})})
     resid = prob.residuals(x, n_ey, n_ephi)
     jac = prob.jacobian(x, n_ey, n_ephi)
+    names = list(prob.free)
+    if delays:
+        cols = [(prob.residuals(x, n_ey + 1, n_ephi) - prob.residuals(x, n_ey - 1, n_ephi)),
+                (prob.residuals(x, n_ey, n_ephi + 1) - prob.residuals(x, n_ey, n_ephi - 1))]
+        jac = np.column_stack([jac] + [c / (2.0 * dt) for c in cols])
     s2 = float(resid @ resid) / resid.size
-    cov = s2 * np.linalg.pinv(jac.T @ jac)
-    sd = np.sqrt(np.maximum(np.diag(cov), 0.0))
-    return {k: float(v) for k, v in zip(prob.free, sd[: prob.n_free])}
+    sd = np.sqrt(np.maximum(np.diag(s2 * np.linalg.pinv(jac.T @ jac)), 0.0))
+    out = {k: float(v) for k, v in zip(names, sd[: prob.n_free])}
+    if delays:
+        out["tau_e_y_s"], out["tau_e_phi_s"] = float(sd[-2]), float(sd[-1])
+    return out
 
 
 def within_chance(sd: float, tol: float) -> float:

@@ -9,10 +9,11 @@ the issue's reading; further pools show whether a pool's verdict is a draw).
   reported per-run standard error (target: ratio within 1/2..2), over the pool's seeds
   (the issue's literal reading) and over all S seeds; runs whose stick touches its stop
   are listed;
-* per pool and toleranced parameter, the Cramer-Rao bound of the pool at the truth with the
-  delays known (``information_bound``: no unbiased estimator does better) and the chance
-  that an estimate that good lands within the tolerance: below ~95 %, the target is a
-  draw for any estimator;
+* per pool and toleranced parameter, the Cramer-Rao bound of the pool at the truth
+  (``information_bound``: no unbiased estimator does better) with the delays known (a
+  strict bound) and unknown (the continuous-delay approximation), and the chance that an
+  estimate that good lands within the tolerance: below ~95 %, the target is a draw for
+  any estimator;
 * the machine's load before and after (2 shared cores: the seconds are not a benchmark).
 
     python scripts/fit_targets.py [--seeds 10] [--pools 1] [--models FB,RFF,LFF,RLFF] [--json]
@@ -78,6 +79,8 @@ def main(argv: list[str] | None = None) -> int:
                            pooled=True)["pooled"] for i in range(a.pools)]
         bounds = [information_bound(runs[i * a.pool:(i + 1) * a.pool], truth)
                   for i in range(a.pools)]
+        wide = [information_bound(runs[i * a.pool:(i + 1) * a.pool], truth, delays=True)
+                for i in range(a.pools)]
         rows = res["runs"]
         ok = [r for r in rows if r["converged"]]
         stops = {i: r["stop_contact"] for i, r in enumerate(rows) if r.get("stop_contact")}
@@ -90,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
                      "per_run": {k: [r["params"][k] for r in ok] for k in KEYS},
                      "per_run_stderr": {k: [r["stderr"][k] for r in ok] for k in KEYS},
                      "stop_contact": stops, "ratio_pool": {}, "ratio_all": {},
-                     "pools_bound": bounds}
+                     "pools_bound": bounds, "pools_bound_delays_unknown": wide}
         print(f"{model}: {len(ok)}/{a.seeds} converged, {row['seconds']:.0f} s; stick at "
               f"its stop in seeds {sorted(stops) or 'none'}")
         for k in KEYS:
@@ -112,11 +115,12 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  {k:<12} truth {truth[k]:7.3f}  pools {' '.join(cells)}  "
                   f"spread/se seeds 0-{a.pool - 1} {rp:5.2f}{' OUT' if not 0.5 <= rp <= 2 else ''}"
                   f", 0-{a.seeds - 1} {ra:5.2f}{' OUT' if not 0.5 <= ra <= 2 else ''}")
-        for i, bd in enumerate(bounds):
+        for i, (bd, wd) in enumerate(zip(bounds, wide)):
             cells = [f"{k} sd {bd[k]:.3f} ({100 * within_chance(bd[k], tol):.0f} %)"
+                     + f" / {wd[k]:.3f} ({100 * within_chance(wd[k], tol):.0f} %)"
                      for k, tol in {**tols, "K_e_phi": 0.1 * truth["K_e_phi"]}.items()
-                     if k in bd]
-            print(f"  pool {i} bound (delays known; chance within the tolerance): "
+                     if k in wd]
+            print(f"  pool {i} bound, delays known / unknown (chance within the tolerance): "
                   + ", ".join(cells))
         for i, ws in enumerate(row["pools_warnings"]):
             for w in ws or []:

@@ -463,6 +463,14 @@ def test_the_information_bound_is_what_pem_reaches_at_known_delays(cfg):
     for k in F.CONTINUOUS:
         assert 0.9 * 2.0 <= one[k] / four[k] <= 1.1 * 2.0, (k, one[k], four[k])
         assert 0.85 <= res.stderr[k] / four[k] <= 1.15, (k, res.stderr[k], four[k])
+    # the delays unknown: information can only fall when parameters are added
+    wide = F.information_bound(runs, truth, delays=True)
+    assert set(wide) == set(F.CONTINUOUS) | {"tau_e_y_s", "tau_e_phi_s"}
+    for k in F.CONTINUOUS:
+        assert wide[k] >= four[k] * (1 - 1e-9), (k, wide[k], four[k])
+    wide_one = F.information_bound(runs[:1], truth, delays=True)
+    for k in ("tau_e_y_s", "tau_e_phi_s"):
+        assert 0.9 * 2.0 <= wide_one[k] / wide[k] <= 1.1 * 2.0, (k, wide_one[k], wide[k])
     # the chance of an unbiased normal estimate within +-tol: erf(tol / (sd sqrt 2))
     assert F.within_chance(0.1, 0.1) == pytest.approx(0.682689, abs=1e-6)
     assert F.within_chance(0.05, 0.1) == pytest.approx(0.954500, abs=1e-6)
