@@ -116,8 +116,10 @@ def main(argv: list[str] | None = None) -> int:
                   f"spread/se seeds 0-{a.pool - 1} {rp:5.2f}{' OUT' if not 0.5 <= rp <= 2 else ''}"
                   f", 0-{a.seeds - 1} {ra:5.2f}{' OUT' if not 0.5 <= ra <= 2 else ''}")
         for i, (bd, wd) in enumerate(zip(bounds, wide)):
-            cells = [f"{k} sd {bd[k]:.3f} ({100 * within_chance(bd[k], tol):.0f} %)"
-                     + f" / {wd[k]:.3f} ({100 * within_chance(wd[k], tol):.0f} %)"
+            cells = [f"{k} sd "
+                     + (f"{bd[k]:.3f} ({100 * within_chance(bd[k], tol):.0f} %) / "
+                        if k in bd else "")
+                     + f"{wd[k]:.3f} ({100 * within_chance(wd[k], tol):.0f} %)"
                      for k, tol in {**tols, "K_e_phi": 0.1 * truth["K_e_phi"]}.items()
                      if k in wd]
             print(f"  pool {i} bound, delays known / unknown (chance within the tolerance): "
