@@ -78,6 +78,63 @@ def test_filters_and_the_remnant_whitener(cfg):
     assert max(abs(acf(w, lag)) for lag in range(1, 21)) < 0.05
 
 
+@pytest.mark.parametrize(("nn", "nd"), [(3, 3), (4, 3), (2, 2), (5, 4), (3, 4), (1, 1)])
+@pytest.mark.parametrize("n", [0, 1, 2, 3, 4, 500])
+def test_filtering_rows_together_gives_each_rows_own_floats(nn, nd, n):
+    """arma_filter_rows steps the rows together, with the fit's two shapes written out:
+    every row is bit for bit arma_filter of that row, for any shape and length, also where
+    the input is not finite (the same inf and NaN)."""
+    rng = np.random.default_rng(nn * 10 + nd)
+    num = rng.standard_normal(nn)
+    den = np.concatenate([[1.0], 0.3 * rng.standard_normal(nd - 1)])
+    x = rng.standard_normal((7, n))
+    if n > 3:
+        x[2, 3] = np.inf
+        x[4, 1] = np.nan
+        x[5, 2] = -0.0
+    got = fk.arma_filter_rows(num, den, x)
+    assert got.shape == x.shape
+    for i in range(x.shape[0]):
+        want = fk.arma_filter(num, den, x[i])
+        assert np.array_equal(got[i], want, equal_nan=True), (i, got[i][:6], want[:6])
+        assert np.array_equal(np.signbit(got[i]), np.signbit(want))
+
+
+def test_the_scans_normal_equations_are_the_sums_one_at_a_time():
+    """scan_gram adds its 36 sums in one pass over the rows: each is bit for bit the sum
+    taken alone in row order (plain Python floats, one sum at a time), weights and the
+    rows' start k0 included, added into what gram and rhs held."""
+    rng = np.random.default_rng(7)
+    n, k0, n_ey, n_ephi = 400, 40, 9, 23
+    sig = rng.standard_normal((6, n))
+    y = rng.standard_normal(n)
+    w = rng.random(n) * (rng.random(n) > 0.1)  # (the fit's are 0 or 1: any weight here)
+    gram = rng.standard_normal((7, 7))
+    rhs = rng.standard_normal(7)
+    g_want, h_want = gram.copy(), rhs.copy()
+    yy = fk.scan_gram(sig, y, w, k0, n_ey, n_ephi, gram, rhs)
+    shift = [0, n_ephi, n_ey, n_ey + n_ephi]
+    reg = [(int(fk.SCAN_SIGNAL[i]), shift[int(fk.SCAN_SHIFT[i])]) for i in range(7)]
+    yy_want = 0.0
+    for k in range(k0, n):
+        yy_want += float(w[k]) * float(y[k]) * float(y[k])
+    for i, (si, di) in enumerate(reg):
+        acc = 0.0
+        for k in range(k0, n):
+            acc += float(w[k]) * float(sig[si, k - di]) * float(y[k])
+        h_want[i] += acc
+        for j in range(i, 7):
+            sj, dj = reg[j]
+            acc = 0.0
+            for k in range(k0, n):
+                acc += float(w[k]) * float(sig[si, k - di]) * float(sig[sj, k - dj])
+            g_want[i, j] += acc
+            if j != i:
+                g_want[j, i] += acc
+    assert yy == yy_want
+    assert np.array_equal(rhs, h_want) and np.array_equal(gram, g_want)
+
+
 @pytest.mark.parametrize("method", F.METHODS)
 def test_noise_free_runs_give_table_1_exactly(cfg, method):
     """Without remnant every criterion is zero at the truth: the fit, from its own start
