@@ -1406,37 +1406,45 @@ def arx_is_poorer(arx_vaf: float, model_vaf: float | None) -> bool:
 
 
 def _arx_delays(d, na: int, nb: int, nk_max: int):
-    """ARX(na, nb) by the delay rule (``arx.choose_delays``: the common delay 0..nk_max
-    with the highest simulated VAF among the stable fits, replaced by a separate pair only
-    if that cuts 100 - VAF by PAIR_GAIN), its pair search made along the two axes through
-    the common delay (2 x 41 fits instead of 41 x 41: a thirtieth of the time, where the
-    whole grid would be half a fit's): the separate pair is what lets ARX(4, 5) represent
+    """ARX(na, nb) by the delay rule of ``arx.choose_delays`` (the best stable common delay
+    0..nk_max by simulated VAF, replaced by the best stable separate pair only if that cuts
+    100 - VAF by PAIR_GAIN; ties to the smallest kf + ke, then kf; all pairs ranked by VAF
+    when none is stable), its pairs searched on the diagonal and the two axes through the
+    best common delay (at most 121 fits instead of 1681: a tenth of the time, where the
+    whole grid would be half a fit's; the rule's own pair in 14 of 15 cases tried, noise-
+    free FB at ARX(4,3) taking (18, 17) where the grid takes (23, 22)). The separate pair
+    is what lets ARX(4, 5) represent
     noise-free RLFF (0.03 dB / 1.6 deg from Eq. 19 at (0, 15), 1.3 dB / 3.8 deg at the
     common delay 0, SPEC 9). Refitted from the samples."""
     from pilot_models.arx import PAIR_GAIN, fit_arx, schur_stable
 
     scores: dict[tuple[int, int], tuple[bool, float]] = {}
 
-    def score(kf: int, ke: int) -> tuple[bool, float]:
-        if (kf, ke) not in scores:
-            m = d.fit(na, nb, (kf, ke), with_vaf=False, with_cov=False)
-            v = d.vaf_of(m.a, m.b_ft, m.b_ey, kf, ke)
-            scores[kf, ke] = (bool(schur_stable(m.a)), v if np.isfinite(v) else -np.inf)
-        return scores[kf, ke]
+    def score(pair: tuple[int, int]) -> None:
+        if pair not in scores:
+            m = d.fit(na, nb, pair, with_vaf=False, with_cov=False)
+            v = d.vaf_of(m.a, m.b_ft, m.b_ey, *pair)
+            scores[pair] = (bool(schur_stable(m.a)), float(v) if np.isfinite(v) else -np.inf)
+
+    def best(pairs: list[tuple[int, int]]) -> tuple[int, int] | None:
+        return max(pairs, key=lambda p: (scores[p][1], -(p[0] + p[1]), -p[0]), default=None)
 
     ks = range(nk_max + 1)
-    nk = max(ks, key=lambda k: (score(k, k), -k))
-    common = (nk, nk)
-    pair = common
-    if score(*common)[0]:  # the pair's search only among stable models, as the rule's
-        for cand in [(nk, ke) for ke in ks] + [(kf, nk) for kf in ks]:
-            st, v = score(*cand)
-            if st and v > scores[pair][1]:
-                pair = cand
-        miss_c, miss_p = 100.0 - scores[common][1], 100.0 - scores[pair][1]
-        if not (np.isfinite(miss_c) and miss_p < (1.0 - PAIR_GAIN) * miss_c):
-            pair = common
-    return fit_arx(d.u, d.f_t, d.e_y, na, nb, pair, start=d.start, dt=d.dt)
+    diag = [(k, k) for k in ks]
+    for pair in diag:
+        score(pair)
+    centre = best([p for p in diag if scores[p][0]]) or best(diag)
+    for k in ks:
+        score((centre[0], k))
+        score((k, centre[1]))
+    pool = [p for p in scores if scores[p][0]] or list(scores)
+    common = best([p for p in pool if p[0] == p[1]])
+    choice = best(pool)
+    if common is not None:
+        miss_c, miss_p = 100.0 - scores[common][1], 100.0 - scores[choice][1]
+        if np.isfinite(miss_c) and not miss_p < (1.0 - PAIR_GAIN) * miss_c:
+            choice = common
+    return fit_arx(d.u, d.f_t, d.e_y, na, nb, choice, start=d.start, dt=d.dt)
 
 
 def arx_comparison(result: FitResult, runs: Sequence[FitRun], na: int = 4, nb: int = 3,
@@ -1508,16 +1516,18 @@ def model_runs(cfg: PilotConfig, model: str, seeds: Sequence[int],
 def information_bound(runs: Sequence[FitRun], truth: dict[str, float],
                       noise: dict[str, float] | None = None, *,
                       delays: bool = False) -> dict[str, float]:
-    """The Cramer-Rao bound of pem at the true parameters: the standard deviation below
-    which no unbiased estimator of each continuous parameter can go on these runs,
-    sqrt(diag(s2 (J'J)^-1)) of the whitened residual (pem's criterion is the exact
-    likelihood: e_y and phi are the known plant's response to f_t, f_dphi and the past u,
-    so the record's density is the product of u's one-step densities). With the delays
-    known (default), a strict bound; ``delays=True`` adds them as unknowns, their columns
-    the central difference of the residual over one tick either side (the delays are
-    whole ticks, so this is the bound of the continuous-delay model, an approximation),
-    and gives their own sd too. ``noise``: omega_n, zeta_n (default the runs' config).
-    Why: a target tighter than this is a draw, whatever the estimator."""
+    """The Cramer-Rao bound of pem at the true parameters, as estimated from these runs:
+    the standard deviation below which no unbiased estimator of each continuous parameter
+    can go, sqrt(diag(s2 (J'J)^-1)) of the whitened residual at the truth (pem's criterion
+    is the exact likelihood: e_y and phi are the known plant's response to f_t, f_dphi and
+    the past u, so the record's density is the product of u's one-step densities; the
+    noise model's omega_n, zeta_n are nuisance parameters). With the delays known
+    (default); ``delays=True`` adds them as unknowns, their columns the central difference
+    of the residual over one tick either side (one-sided at 0), which is the bound of the
+    continuous-delay model, an approximation for whole ticks, and gives their own sd too.
+    inf where J'J is singular (a parameter these runs do not determine). ``noise``:
+    omega_n, zeta_n (default the runs' config). Why: a target tighter than this is a draw,
+    whatever the estimator."""
     runs = list(runs)
     r0 = runs[0]
     dt = r0.dt
@@ -1526,14 +1536,21 @@ def information_bound(runs: Sequence[FitRun], truth: dict[str, float],
     x = prob.start_vector({**r0.defaults, **truth, **(noise or {})})
     resid = prob.residuals(x, n_ey, n_ephi)
     jac = prob.jacobian(x, n_ey, n_ephi)
-    names = list(prob.free)
     if delays:
-        cols = [(prob.residuals(x, n_ey + 1, n_ephi) - prob.residuals(x, n_ey - 1, n_ephi)),
-                (prob.residuals(x, n_ey, n_ephi + 1) - prob.residuals(x, n_ey, n_ephi - 1))]
-        jac = np.column_stack([jac] + [c / (2.0 * dt) for c in cols])
+        def column(up: tuple[int, int], down: tuple[int, int]) -> np.ndarray:
+            lo = down if min(down) >= 0 else (n_ey, n_ephi)
+            steps = (up[0] - lo[0]) + (up[1] - lo[1])
+            return (prob.residuals(x, *up) - prob.residuals(x, *lo)) / (steps * dt)
+
+        jac = np.column_stack([jac, column((n_ey + 1, n_ephi), (n_ey - 1, n_ephi)),
+                               column((n_ey, n_ephi + 1), (n_ey, n_ephi - 1))])
     s2 = float(resid @ resid) / resid.size
-    sd = np.sqrt(np.maximum(np.diag(s2 * np.linalg.pinv(jac.T @ jac)), 0.0))
-    out = {k: float(v) for k, v in zip(names, sd[: prob.n_free])}
+    info = jac.T @ jac
+    if np.linalg.cond(info) > 1e14:
+        sd = np.full(info.shape[0], math.inf)
+    else:
+        sd = np.sqrt(np.maximum(np.diag(s2 * np.linalg.inv(info)), 0.0))
+    out = {k: float(v) for k, v in zip(prob.free, sd[: prob.n_free])}
     if delays:
         out["tau_e_y_s"], out["tau_e_phi_s"] = float(sd[-2]), float(sd[-1])
     return out

@@ -9,11 +9,10 @@ the issue's reading; further pools show whether a pool's verdict is a draw).
   reported per-run standard error (target: ratio within 1/2..2), over the pool's seeds
   (the issue's literal reading) and over all S seeds; runs whose stick touches its stop
   are listed;
-* per pool and toleranced parameter, the Cramer-Rao bound of the pool at the truth
-  (``information_bound``: no unbiased estimator does better) with the delays known (a
-  strict bound) and unknown (the continuous-delay approximation), and the chance that an
-  estimate that good lands within the tolerance: below ~95 %, the target is a draw for
-  any estimator;
+* per pool and toleranced parameter, the Cramer-Rao bound of the pool, estimated at the
+  truth (``information_bound``: no unbiased estimator does better), with the delays known
+  and unknown (the continuous-delay approximation), and the chance that an estimate that
+  good lands within the tolerance: below ~95 %, the target is a draw for any estimator;
 * the machine's load before and after (2 shared cores: the seconds are not a benchmark).
 
     python scripts/fit_targets.py [--seeds 10] [--pools 1] [--models FB,RFF,LFF,RLFF] [--json]

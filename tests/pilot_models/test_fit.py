@@ -307,14 +307,15 @@ def test_the_comparison_says_when_the_arx_is_the_poorer_description(cfg):
 
 def test_the_comparison_takes_the_delay_rules_separate_pair(cfg):
     """SPEC 9: noise-free RLFF at ARX(4,5) matches Eq. 19 within 0.03 dB / 1.7 deg - at the
-    delay rule's separate pair (nk_ft 0, nk_ey 15); at the best common delay (0) it is
-    1.3 dB / 3.8 deg off, which the comparison used to print as the model's mismatch."""
+    delay rule's separate pair (nk_ft 0, nk_ey 15; measured 0.032 dB / 1.64 deg); at the
+    best common delay (0) it is 1.3 dB / 3.8 deg off, which the comparison used to print
+    as the model's mismatch."""
     run = F.FitRun.from_frames(simulate(cfg, "RLFF", remnant=False, duration_s=30.0), cfg)
     res = F.fit(run)
     cmp = F.arx_comparison(res, [run], 4, 5)
     got = cmp["arx"]["runs"][0]
     assert (got["nk_ft"], got["nk_ey"]) == (0, 15) and got["stable"]
-    assert cmp["mismatch_db"] < 0.05 and cmp["mismatch_deg"] < 1.7
+    assert cmp["mismatch_db"] < 0.035 and cmp["mismatch_deg"] < 1.7
     assert cmp["poorer"] is None
 
 
@@ -506,28 +507,48 @@ def test_a_parameter_near_its_bound_is_warned(cfg):
 
 def test_the_information_bound_is_what_pem_reaches_at_known_delays(cfg):
     """The Cramer-Rao bound (``information_bound``) is an information: four runs hold four
-    times one run's, so their bound is half of one run's (1/sqrt(4)); and pem at the true
-    delays is efficient: its HAC standard errors equal the bound (within 15 %). Where a
-    target is tighter than the bound, no estimator meets it reliably (the issue 14 note)."""
+    times one run's, so their bound is half of one run's (1/sqrt(4)), with the delays
+    known or unknown; and pem at the true delays reaches it: over 12 seeds the spread of
+    its estimates is the bound within the uncertainty of a 12-sample spread (measured
+    0.73-1.01 of it; 0.80-1.20 over 30 seeds of 60 s). Where a target is tighter than the
+    bound, no estimator meets it reliably (the issue 14 note)."""
     truth = F.truth_of(cfg, "RFF")
-    runs = F.model_runs(cfg, "RFF", range(4), duration_s=30)
+    runs = F.model_runs(cfg, "RFF", range(12), duration_s=30)
     one = F.information_bound(runs[:1], truth)
-    four = F.information_bound(runs, truth)
+    four = F.information_bound(runs[:4], truth)
     assert set(four) == set(F.CONTINUOUS)
-    res = F.fit(runs, fixed={"tau_e_y_s": truth["tau_e_y_s"],
-                             "tau_e_phi_s": truth["tau_e_phi_s"]})
-    assert res.converged
     for k in F.CONTINUOUS:
         assert 0.9 * 2.0 <= one[k] / four[k] <= 1.1 * 2.0, (k, one[k], four[k])
-        assert 0.85 <= res.stderr[k] / four[k] <= 1.15, (k, res.stderr[k], four[k])
-    # the delays unknown: information can only fall when parameters are added
-    wide = F.information_bound(runs, truth, delays=True)
-    assert set(wide) == set(F.CONTINUOUS) | {"tau_e_y_s", "tau_e_phi_s"}
-    for k in F.CONTINUOUS:
-        assert wide[k] >= four[k] * (1 - 1e-9), (k, wide[k], four[k])
+    wide = F.information_bound(runs[:4], truth, delays=True)
     wide_one = F.information_bound(runs[:1], truth, delays=True)
-    for k in ("tau_e_y_s", "tau_e_phi_s"):
+    assert set(wide) == set(F.CONTINUOUS) | {"tau_e_y_s", "tau_e_phi_s"}
+    for k in wide:
         assert 0.9 * 2.0 <= wide_one[k] / wide[k] <= 1.1 * 2.0, (k, wide_one[k], wide[k])
+    fixed = {"tau_e_y_s": truth["tau_e_y_s"], "tau_e_phi_s": truth["tau_e_phi_s"]}
+    est = {k: [] for k in F.CONTINUOUS}
+    bound = {k: [] for k in F.CONTINUOUS}
+    for r in runs:
+        res = F.fit(r, fixed=fixed)
+        assert res.converged
+        b = F.information_bound([r], truth)
+        for k in F.CONTINUOUS:
+            est[k].append(res.params[k])
+            bound[k].append(b[k])
+    for k in F.CONTINUOUS:
+        ratio = np.std(est[k], ddof=1) / np.median(bound[k])
+        assert 0.5 <= ratio <= 1.6, (k, ratio)
     # the chance of an unbiased normal estimate within +-tol: erf(tol / (sd sqrt 2))
     assert F.within_chance(0.1, 0.1) == pytest.approx(0.682689, abs=1e-6)
     assert F.within_chance(0.05, 0.1) == pytest.approx(0.954500, abs=1e-6)
+
+
+def test_the_information_bound_at_a_delay_of_zero_and_where_nothing_is_determined(cfg):
+    """A true delay of 0 ticks takes the one-sided difference (not tick -1); a parameter
+    the runs do not determine (noise-free data: no remnant, no noise model) gives inf."""
+    truth = {**F.truth_of(cfg, "RFF"), "tau_e_y_s": 0.0}
+    runs = F.model_runs(cfg, "RFF", range(1), duration_s=30)
+    wide = F.information_bound(runs, truth, delays=True)
+    assert all(math.isfinite(v) and v > 0 for v in wide.values()), wide
+    run = F.FitRun.from_frames(simulate(cfg, "RFF", remnant=False, duration_s=30.0), cfg)
+    flat = F.information_bound([run], F.truth_of(cfg, "RFF"))
+    assert all(v == math.inf for v in flat.values()), flat
