@@ -527,28 +527,43 @@ def choose_delays(
     *,
     gain: float = PAIR_GAIN,
     rank_unstable: bool = True,
+    search: str = "grid",
 ) -> DelaySearch:
     """The delay rule (module docstring): a common delay by max simulated VAF among stable
     models, replaced by the best separate pair only if that cuts 100 - VAF by ``gain``.
     ``rank_unstable=False`` skips ranking the pairs when none is stable (searches that drop
-    unstable orders anyway); the smallest delays are then returned, unstable."""
+    unstable orders anyway); the smallest delays are then returned, unstable.
+    ``search="axes"``: the pairs fitted are the common delays and the two axes through the
+    best of them (stable, else by VAF), not the whole grid (121 fits instead of 1681 at
+    nk_max 40; the rule as it is over those pairs; ``vaf`` -inf and ``stable`` False where
+    not fitted)."""
+    if search not in ("grid", "axes"):
+        raise ValueError(f"search {search!r}: grid or axes")
     nb_ft, nb_ey = _pair(nb, "nb")
     ks_ft = np.asarray(list(range(NK_MAX + 1) if nk_ft is None else nk_ft), dtype=int)
     ks_ey = np.asarray(list(range(NK_MAX + 1) if nk_ey is None else nk_ey), dtype=int)
     v = np.full((ks_ft.size, ks_ey.size), -np.inf)
     st = np.zeros((ks_ft.size, ks_ey.size), dtype=bool)
-    for i, kf in enumerate(ks_ft):
-        for j, ke in enumerate(ks_ey):
-            m = data.fit(na, (nb_ft, nb_ey), (int(kf), int(ke)), with_vaf=False, with_cov=False)
+    seen = np.zeros((ks_ft.size, ks_ey.size), dtype=bool)
+    diag = ks_ft[:, None] == ks_ey[None, :]
+
+    def visit(cells) -> None:
+        for i, j in cells:
+            if seen[i, j]:
+                continue
+            seen[i, j] = True
+            kf, ke = int(ks_ft[i]), int(ks_ey[j])
+            m = data.fit(na, (nb_ft, nb_ey), (kf, ke), with_vaf=False, with_cov=False)
             st[i, j] = schur_stable(m.a)
             if st[i, j]:
                 x = data.vaf_of(m.a, m.b_ft, m.b_ey, m.nk_ft, m.nk_ey)
                 v[i, j] = x if np.isfinite(x) else -np.inf
-    if not st.any() and rank_unstable:  # no stable pair: rank by VAF anyway (all poor)
-        for i, kf in enumerate(ks_ft):
-            for j, ke in enumerate(ks_ey):
-                m = data.fit(na, (nb_ft, nb_ey), (int(kf), int(ke)), with_cov=False)
-                v[i, j] = m.vaf if np.isfinite(m.vaf) else -np.inf
+
+    def rank_unstable_cells() -> None:  # no stable pair: rank by VAF anyway (all poor)
+        for i, j in np.argwhere(seen):
+            kf, ke = int(ks_ft[i]), int(ks_ey[j])
+            m = data.fit(na, (nb_ft, nb_ey), (kf, ke), with_cov=False)
+            v[i, j] = m.vaf if np.isfinite(m.vaf) else -np.inf
 
     def best_of(mask: np.ndarray) -> tuple[int, int] | None:
         score = np.where(mask, v, -np.inf)
@@ -560,8 +575,20 @@ def choose_delays(
         i, j = cand[np.lexsort((kf_c, kf_c + ke_c))[0]]
         return int(i), int(j)
 
-    pool = st if st.any() else np.ones_like(st)
-    diag = ks_ft[:, None] == ks_ey[None, :]
+    if search == "grid" or not diag.any():
+        visit(np.argwhere(np.ones_like(st)))
+    else:
+        visit(np.argwhere(diag))
+        if not st.any():
+            rank_unstable_cells()
+        centre = best_of(diag & (st if st.any() else seen))
+        if centre is not None:
+            ci, cj = centre
+            visit([(ci, j) for j in range(ks_ey.size)] + [(i, cj) for i in range(ks_ft.size)])
+            v[~st & seen] = -np.inf  # the unstable ones ranked afresh below if need be
+    if not st.any() and rank_unstable:
+        rank_unstable_cells()
+    pool = st if st.any() else seen
     common = best_of(pool & diag)
     pair = best_of(pool)
     choice = pair

@@ -1405,55 +1405,16 @@ def arx_is_poorer(arx_vaf: float, model_vaf: float | None) -> bool:
                                        min(ARX_POORER_VAF, ARX_POORER_SHARE * arx_miss))
 
 
-def _arx_delays(d, na: int, nb: int, nk_max: int):
-    """ARX(na, nb) by the delay rule of ``arx.choose_delays`` (the best stable common delay
-    0..nk_max by simulated VAF, replaced by the best stable separate pair only if that cuts
-    100 - VAF by PAIR_GAIN; ties to the smallest kf + ke, then kf; all pairs ranked by VAF
-    when none is stable), its pairs searched on the diagonal and the two axes through the
-    best common delay (at most 121 fits instead of 1681: a tenth of the time, where the
-    whole grid would be half a fit's; the rule's own pair in 14 of 15 cases tried, noise-
-    free FB at ARX(4,3) taking (18, 17) where the grid takes (23, 22)). The separate pair
-    is what lets ARX(4, 5) represent
-    noise-free RLFF (0.03 dB / 1.6 deg from Eq. 19 at (0, 15), 1.3 dB / 3.8 deg at the
-    common delay 0, SPEC 9). Refitted from the samples."""
-    from pilot_models.arx import PAIR_GAIN, fit_arx, schur_stable
-
-    scores: dict[tuple[int, int], tuple[bool, float]] = {}
-
-    def score(pair: tuple[int, int]) -> None:
-        if pair not in scores:
-            m = d.fit(na, nb, pair, with_vaf=False, with_cov=False)
-            v = d.vaf_of(m.a, m.b_ft, m.b_ey, *pair)
-            scores[pair] = (bool(schur_stable(m.a)), float(v) if np.isfinite(v) else -np.inf)
-
-    def best(pairs: list[tuple[int, int]]) -> tuple[int, int] | None:
-        return max(pairs, key=lambda p: (scores[p][1], -(p[0] + p[1]), -p[0]), default=None)
-
-    ks = range(nk_max + 1)
-    diag = [(k, k) for k in ks]
-    for pair in diag:
-        score(pair)
-    centre = best([p for p in diag if scores[p][0]]) or best(diag)
-    for k in ks:
-        score((centre[0], k))
-        score((k, centre[1]))
-    pool = [p for p in scores if scores[p][0]] or list(scores)
-    common = best([p for p in pool if p[0] == p[1]])
-    choice = best(pool)
-    if common is not None:
-        miss_c, miss_p = 100.0 - scores[common][1], 100.0 - scores[choice][1]
-        if np.isfinite(miss_c) and not miss_p < (1.0 - PAIR_GAIN) * miss_c:
-            choice = common
-    return fit_arx(d.u, d.f_t, d.e_y, na, nb, choice, start=d.start, dt=d.dt)
-
-
 def arx_comparison(result: FitResult, runs: Sequence[FitRun], na: int = 4, nb: int = 3,
                    w: np.ndarray | None = None) -> dict:
     """The fitted model's Y_ft+ey (Eq. 19) against the ARX estimate (the complex mean of
-    the runs' (B_ft + B_ey)/A at the delays of the delay rule, ``_arx_delays``), on a
-    frequency grid, and the largest mismatch over ``BAND`` (dB, deg)."""
+    the runs' (B_ft + B_ey)/A at the delays of the delay rule, its pairs searched along
+    the axes through the best common delay: ``arx.choose_delays(search="axes")``, a tenth
+    of the whole grid's time, where the grid would be half a fit's; it is what lets
+    ARX(4, 5) represent noise-free RLFF, 0.03 dB / 1.6 deg from Eq. 19 at (0, 15), SPEC 9),
+    on a frequency grid, and the largest mismatch over ``BAND`` (dB, deg)."""
     from pilot_models import theory as th
-    from pilot_models.arx import NK_MAX, ArxData
+    from pilot_models.arx import NK_MAX, ArxData, choose_delays
 
     w = th.frequency_grid(0.1, 30.0, 60) if w is None else np.asarray(w)
     frf = []
@@ -1463,7 +1424,7 @@ def arx_comparison(result: FitResult, runs: Sequence[FitRun], na: int = 4, nb: i
             d = ArxData(r.u, r.frames[:, ch.F_T], r.frames[:, ch.E_Y], start=r.start,
                         na_max=na, lags_ft=(0, NK_MAX + nb - 1), lags_ey=(0, NK_MAX + nb - 1),
                         dt=r.dt)
-            m = _arx_delays(d, na, nb, NK_MAX)
+            m = choose_delays(d, na, nb, search="axes").model
         arx.append({"nk_ft": m.nk_ft, "nk_ey": m.nk_ey, "vaf": m.vaf, "stable": m.stable})
         frf.append(th.arx_responses(m, w)[2])
     est = np.mean(frf, axis=0)

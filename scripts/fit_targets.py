@@ -68,11 +68,12 @@ def main(argv: list[str] | None = None) -> int:
     print(f"load {load0[0]:.1f} {load0[1]:.1f} {load0[2]:.1f} on {os.cpu_count()} cores")
     out: dict = {"method": a.method, "seeds": a.seeds, "pool": a.pool, "models": {},
                  "load_before": load0}
-    tols = {"K_t_y": 0.1, "K_t_phi": 0.1, "tau_e_phi_s": 0.02}
     for model in a.models.split(","):
         t0 = time.perf_counter()
         runs = model_runs(cfg, model, range(a.seeds))
         truth = truth_of(cfg, model)
+        tols = {"K_t_y": 0.1, "K_t_phi": 0.1, "tau_e_phi_s": 0.02,
+                "K_e_phi": 0.1 * truth["K_e_phi"]}
         res = fit_files(runs, a.method, workers=a.workers, pooled=False, na=4, nb=3)
         pools = [fit_files(runs[i * a.pool:(i + 1) * a.pool], a.method, workers=1,
                            pooled=True)["pooled"] for i in range(a.pools)]
@@ -101,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
             rp = _ratio(est[: a.pool], ses[: a.pool])
             ra = _ratio(est, ses)
             row["ratio_pool"][k], row["ratio_all"][k] = rp, ra
-            tol = {**tols, "K_e_phi": 0.1 * truth["K_e_phi"]}.get(k)
+            tol = tols.get(k)
             cells = []
             for pv, pse in zip(row["pools"], row["pools_stderr"]):
                 v = None if pv is None else pv[k]
@@ -119,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
                      + (f"{bd[k]:.3f} ({100 * within_chance(bd[k], tol):.0f} %) / "
                         if k in bd else "")
                      + f"{wd[k]:.3f} ({100 * within_chance(wd[k], tol):.0f} %)"
-                     for k, tol in {**tols, "K_e_phi": 0.1 * truth["K_e_phi"]}.items()
+                     for k, tol in tols.items()
                      if k in wd]
             print(f"  pool {i} bound, delays known / unknown (chance within the tolerance): "
                   + ", ".join(cells))

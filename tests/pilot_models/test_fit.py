@@ -319,6 +319,27 @@ def test_the_comparison_takes_the_delay_rules_separate_pair(cfg):
     assert cmp["poorer"] is None
 
 
+def test_the_delay_rule_along_the_axes_fits_only_them_and_finds_the_grids_pair(cfg):
+    """choose_delays(search="axes") fits the common delays and the two axes through the best
+    of them (121 of 1681 pairs), and on noise-free RLFF at ARX(4,5) takes the whole grid's
+    separate pair (0, 15); an unknown search is refused."""
+    from pilot_models.arx import NK_MAX, ArxData, choose_delays
+
+    run = F.FitRun.from_frames(simulate(cfg, "RLFF", remnant=False, duration_s=30.0), cfg)
+    fr = run.frames
+    d = ArxData(run.u, fr[:, ch.F_T], fr[:, ch.E_Y], start=run.start, na_max=4,
+                lags_ft=(0, NK_MAX + 4), lags_ey=(0, NK_MAX + 4), dt=run.dt)
+    axes = choose_delays(d, 4, 5, search="axes")
+    grid = choose_delays(d, 4, 5)
+    assert (axes.model.nk_ft, axes.model.nk_ey) == (grid.model.nk_ft, grid.model.nk_ey) == (0, 15)
+    i, j = np.indices(axes.vaf.shape)
+    off = (i != j) & (i != 0) & (j != 0)  # off the diagonal and the axes through (0, 0)
+    assert np.isfinite(grid.vaf[off]).any() and not np.isfinite(axes.vaf[off]).any()
+    assert not axes.stable[off].any() and axes.stable[~off].any()
+    with pytest.raises(ValueError, match="grid or axes"):
+        choose_delays(d, 4, 5, search="diagonal")
+
+
 @pytest.mark.parametrize(("arx", "model", "poorer"), [
     (76.2, 83.3, True),     # RLFF seed 0 at ARX(4,3), with remnant
     (82.7, 83.3, False),    # at ARX(4,5): 0.6 points, a tenth of what it leaves out
