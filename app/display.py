@@ -505,11 +505,16 @@ class DisplaySink(SinkBase):
         finally:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(fifo[0]))
 
-    def serve(self, running: Callable[[], bool]) -> None:
+    def serve(self, running: Callable[[], bool],
+              interrupted: Callable[[], None] | None = None) -> None:
         """The window's half while ``running()``: the newest frame at the rate the window
-        can, the events pumped between flips; then the frames still waiting (screenshots)."""
+        can, the events pumped between flips; then the frames still waiting (screenshots).
+        ``interrupted()`` raises a signal caught meanwhile, here, between frames
+        (``Endings(polled=True)``)."""
         try:
             while True:
+                if interrupted is not None:
+                    interrupted()
                 if not self._prio_set and self.clock is not None:
                     self._prio_set = True  # the tick's clock has its priority by now
                     self._raise_priority()
@@ -554,29 +559,31 @@ class DisplaySink(SinkBase):
             except BaseException as exc:  # noqa: BLE001 - handed to the window's thread
                 result["error"] = exc
 
-        from app.loop import Endings, Terminated
+        from app.loop import Endings
 
         self.prepare()
         old_switch = sys.getswitchinterval()
         sys.setswitchinterval(self.SWITCH_INTERVAL_S)
         t = threading.Thread(target=tick_thread, name="lrsim-tick", daemon=True)
         failed: BaseException | None = None
-        # SIGTERM and SIGHUP come to this thread: they end the run as Ctrl-C does, with the
-        # footer written (the loop's own guard is only armed on the main thread)
-        endings = Endings()
+        # SIGTERM, SIGHUP and Ctrl-C come to this thread: they end the run as Ctrl-C does,
+        # with the footer written (the loop's own guard is only armed on the main thread);
+        # remembered where they land and raised between frames (``Endings(polled=True)``)
+        endings = Endings(polled=True)
         try:
             t.start()
             try:
-                self.serve(t.is_alive)
+                self.serve(t.is_alive, endings.raise_caught)
             except BaseException as exc:  # noqa: BLE001 - the loop ends first, then raise
                 failed = exc
             while t.is_alive():
+                t.join(0.1)
                 try:
-                    t.join(0.1)
+                    endings.raise_caught()
                 except KeyboardInterrupt as exc:
-                    self._stop = _again(exc)
+                    if self._stop is None:
+                        self._stop = _again(exc)
                     failed = failed or exc
-            endings.armed = False  # a signal from here on is remembered, raised below
         finally:
             endings.restore()
             sys.setswitchinterval(old_switch)
@@ -586,8 +593,7 @@ class DisplaySink(SinkBase):
             raise result["error"]
         if failed is not None:
             raise failed
-        if endings.caught is not None:
-            raise Terminated(endings.caught)
+        endings.raise_caught()  # it came as the run ended
         return result["outcome"]
 
     def finish(self, score: bool = True) -> None:

@@ -115,20 +115,28 @@ class Terminated(KeyboardInterrupt):
 class _Endings:
     """SIGTERM and SIGHUP as ``Terminated`` while a run flies (main thread, and only where
     they would kill us: a SIGHUP ignored by nohup stays ignored). The first raises; later
-    ones while the sinks close are only remembered, so they never cut the footer short."""
+    ones while the sinks close are only remembered, so they never cut the footer short.
 
-    def __init__(self) -> None:
+    ``polled``: no signal raises where it lands; each is remembered, Ctrl-C (SIGINT, where
+    its handler is Python's default) too, and ``raise_caught`` raises it at a point the
+    caller chooses. The window's thread polls so: an exception raised inside a
+    ``Condition.wait`` can leave its lock released under the ``with`` that then releases it
+    again ("cannot release un-acquired lock", a traceback instead of the footer's reason)."""
+
+    def __init__(self, polled: bool = False) -> None:
         self.caught: int | None = None
-        self.armed = True
+        self.armed = not polled
         self._old: dict[int, Any] = {}
         if threading.current_thread() is not threading.main_thread():
             return
-        for name in ("SIGTERM", "SIGHUP"):
+        names = ("SIGTERM", "SIGHUP") + (("SIGINT",) if polled else ())
+        for name in names:
             sig = getattr(signal, name, None)
             # taken over: the default (it kills) and a C library's own handler (None: SDL's
             # turns SIGTERM into a window QUIT, "stopped by operator"); left alone: SIG_IGN
-            # (nohup) and a Python handler of the program's
-            if sig is None or signal.getsignal(sig) not in (signal.SIG_DFL, None):
+            # (nohup) and a Python handler of the program's (but Python's own Ctrl-C)
+            ours = (signal.SIG_DFL, None) + ((signal.default_int_handler,) if polled else ())
+            if sig is None or signal.getsignal(sig) not in ours:
                 continue
             try:
                 self._old[sig] = signal.signal(sig, self._on_signal)
@@ -141,6 +149,14 @@ class _Endings:
         if self.armed:
             self.armed = False
             raise Terminated(signum)
+
+    def raise_caught(self) -> None:
+        """Raise what was caught, if anything: ``KeyboardInterrupt`` for Ctrl-C, else
+        ``Terminated``."""
+        if self.caught == signal.SIGINT:
+            raise KeyboardInterrupt
+        if self.caught is not None:
+            raise Terminated(self.caught)
 
     def restore(self) -> None:
         for sig, old in self._old.items():

@@ -94,3 +94,44 @@ def test_a_signal_inside_the_raster_kernel_still_shows_the_reason(tmp_path):
     data = read_run(rec)
     assert data.footer is not None and data.footer["reason"] == "terminated (SIGTERM)"
     assert 100 < data.n_ticks < 3000 and data.footer["ticks"] == data.n_ticks
+
+
+def test_a_signal_inside_the_windows_wait_for_a_frame_still_ends_with_the_reason(tmp_path):
+    """The signal lands inside the window thread's Condition.wait for the next frame, just
+    after the wait has released its lock (the CI failure of this stop, 1 run in ~6: the
+    exception raised there left the lock released under the ``with`` that released it
+    again, "cannot release un-acquired lock"). Signals are now remembered where they land
+    and raised between frames: the run ends "terminated (SIGTERM)" with its footer, exit
+    143 and no traceback. The signal is sent from inside the wait, the only injected part."""
+    rec = tmp_path / "r.lrrun"
+    prelude = (
+        "import os, signal, sys, threading\n"
+        "class Cond(threading.Condition):\n"
+        "    waits = 0\n"
+        "    def __init__(self, *a, **k):\n"
+        "        super().__init__(*a, **k)\n"
+        "        inner = self._release_save\n"
+        "        def release_save():\n"
+        "            state = inner()  # the lock is released from here on\n"
+        "            if threading.current_thread() is threading.main_thread():\n"
+        "                Cond.waits += 1\n"
+        "                if Cond.waits == 300:\n"
+        "                    os.kill(os.getpid(), signal.SIGTERM)\n"
+        "            return state\n"
+        "        self._release_save = release_save\n"
+        "threading.Condition = Cond\n"
+        "from app.cli import main\n"
+        "sys.argv = ['lrsim', 'run', '--input', 'model', '--pilot', 'FB', '--duration', '30',"
+        f" '--record', {str(rec)!r}]\n"
+        "raise SystemExit(main())\n"
+    )
+    env = {**os.environ, "SDL_VIDEODRIVER": "dummy", "SDL_AUDIODRIVER": "dummy",
+           "PYTHONPATH": str(ROOT)}
+    p = subprocess.run([sys.executable, "-c", prelude], cwd=tmp_path, env=env,
+                       capture_output=True, text=True, timeout=120)
+    assert "Traceback" not in p.stderr, p.stderr
+    assert p.returncode == 128 + signal.SIGTERM, p.stderr
+    assert p.stderr.strip().splitlines()[-1] == "lrsim run: terminated (SIGTERM)"
+    data = read_run(rec)
+    assert data.footer is not None and data.footer["reason"] == "terminated (SIGTERM)"
+    assert 0 < data.n_ticks < 3000 and data.footer["ticks"] == data.n_ticks
